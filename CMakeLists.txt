@@ -1,0 +1,91 @@
+cmake_minimum_required(VERSION 3.25)
+project(primshade VERSION 0.1.0 LANGUAGES C CXX)
+
+# primshade: a reference implementation of Dynamic Stylized Shading Primitives
+# (Vanderhaeghe et al., NPAR 2011) as a headless renderer, a CLI and an HTTP daemon.
+#   core/    the library: style, shading math, meshes, camera, GL backends, renderer, images
+#   server/  the primshade executable: CLI and HTTP daemon (never calls GL)
+#   shaders/ GLSL, embedded into the binary at build time
+#   tests/   unit, render, http and browser tests, run by ctest
+
+set(CMAKE_C_STANDARD 11)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+
+option(PRIMSHADE_WERROR "Treat warnings as errors" OFF)
+option(PRIMSHADE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(PRIMSHADE_TESTS "Build the test suite" ON)
+
+set(PS_WARNINGS -Wall -Wextra -Wshadow)
+set(PS_C_WARNINGS ${PS_WARNINGS} -Wstrict-prototypes)
+if(PRIMSHADE_WERROR)
+  list(APPEND PS_WARNINGS -Werror)
+  list(APPEND PS_C_WARNINGS -Werror)
+endif()
+if(PRIMSHADE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(PkgConfig REQUIRED)
+find_package(Threads REQUIRED)
+pkg_check_modules(EGL REQUIRED IMPORTED_TARGET egl)
+pkg_check_modules(JANSSON REQUIRED IMPORTED_TARGET jansson)
+pkg_check_modules(ASSIMP REQUIRED IMPORTED_TARGET assimp)
+pkg_check_modules(MHD REQUIRED IMPORTED_TARGET libmicrohttpd)
+pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng)
+# OSMesa is only dlopen()ed at run time (newer Mesa dropped it): we need its header alone.
+find_path(OSMESA_INCLUDE_DIR GL/osmesa.h REQUIRED)
+
+# --- GL loader: python3-glad, generated at build time (multi-context: one GladGLContext
+# per backend context, so EGL and OSMesa live in one binary).
+set(GLAD_DIR ${CMAKE_BINARY_DIR}/glad)
+find_program(PYTHON3_SYSTEM NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT PYTHON3_SYSTEM)
+  find_program(PYTHON3_SYSTEM python3 REQUIRED)
+endif()
+add_custom_command(
+  OUTPUT ${GLAD_DIR}/src/gl.c ${GLAD_DIR}/include/glad/gl.h
+  COMMAND ${PYTHON3_SYSTEM} -m glad --quiet --reproducible --api gl:core=3.3 --out-path ${GLAD_DIR} c --mx
+  COMMENT "Generating the GL loader with python3-glad"
+  VERBATIM)
+add_library(ps_glad STATIC ${GLAD_DIR}/src/gl.c)
+target_include_directories(ps_glad PUBLIC ${GLAD_DIR}/include)
+set_target_properties(ps_glad PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
+# --- shaders embedded as C strings
+file(GLOB PS_SHADERS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/shaders/*.glsl)
+set(PS_SHADERS_C ${CMAKE_BINARY_DIR}/shaders_embedded.c)
+add_custom_command(
+  OUTPUT ${PS_SHADERS_C}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${PS_SHADERS_C} -DSRC_DIR=${CMAKE_SOURCE_DIR}/shaders
+          -P ${CMAKE_SOURCE_DIR}/scripts/embed_shaders.cmake
+  DEPENDS ${PS_SHADERS} ${CMAKE_SOURCE_DIR}/scripts/embed_shaders.cmake
+  COMMENT "Embedding shaders")
+
+# --- core library
+file(GLOB PS_CORE_SRC CONFIGURE_DEPENDS core/*.c core/*.cpp)
+add_library(ps_core STATIC ${PS_CORE_SRC} ${PS_SHADERS_C})
+target_include_directories(ps_core PUBLIC ${CMAKE_SOURCE_DIR}/core PRIVATE ${OSMESA_INCLUDE_DIR})
+target_compile_options(ps_core PRIVATE $<$<COMPILE_LANGUAGE:C>:${PS_C_WARNINGS}> $<$<COMPILE_LANGUAGE:CXX>:${PS_WARNINGS}>)
+target_link_libraries(ps_core PUBLIC ps_glad PkgConfig::EGL PkgConfig::JANSSON PkgConfig::ASSIMP
+                      PkgConfig::OIIO PkgConfig::PNG Threads::Threads ${CMAKE_DL_LIBS} m)
+
+# --- the primshade executable (CLI and daemon)
+file(GLOB PS_SERVER_SRC CONFIGURE_DEPENDS server/*.c)
+add_executable(primshade ${PS_SERVER_SRC})
+target_compile_options(primshade PRIVATE ${PS_C_WARNINGS})
+target_compile_definitions(primshade PRIVATE PS_VERSION="${PROJECT_VERSION}"
+                           PS_WEB_DIR_DEFAULT="${CMAKE_SOURCE_DIR}/web")
+target_link_libraries(primshade PRIVATE ps_core PkgConfig::MHD)
+set_target_properties(primshade PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+if(PRIMSHADE_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

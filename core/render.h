@@ -1,0 +1,70 @@
+/* render.h — drawing a style on a mesh into RGBA pixels on one GL context.
+ *
+ * A render_ctx holds every GL resource of one context: the programs (compiled once),
+ * the framebuffers (resized lazily, reused across frames), the ramp texture array and a
+ * GPU mesh cache bounded in bytes (meshes uploaded once per context, keyed by the
+ * caller's mesh key). A frame is deferred:
+ *   1. geometry pass: view-space normal, tangent and position into a G-buffer
+ *      (at width*antialias x height*antialias);
+ *   2. curvature pass: the view-centered mean curvature kappa from screen-space normals;
+ *   3. shading pass: one full-screen draw evaluating every enabled layer per pixel
+ *      (u, I(u), K(u), anisotropy, tau~) and compositing them over the background;
+ *   4. resolve (box filter over the antialias samples, un-premultiply) and readback.
+ * beta and gamma come from the CPU (shading.h).
+ *
+ * Does: GL work of one frame. Does NOT: parse JSON, resolve mesh names, encode images,
+ * create contexts (see gl_backend.h), or lock: one thread uses a render_ctx at a time,
+ * with its GL context current.
+ */
+#ifndef PS_RENDER_H
+#define PS_RENDER_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "error.h"
+#include "gl_backend.h"
+#include "mesh.h"
+#include "style.h"
+
+typedef struct render_ctx render_ctx;
+
+typedef struct render_desc {
+    size_t mesh_cache_bytes;  /* GPU mesh cache bound; 0 means 256 MiB */
+} render_desc;
+
+typedef struct render_timing {
+    double geometry_ms, curvature_ms, shading_ms, readback_ms; /* wall time, GL finished */
+    double upload_ms;          /* mesh upload, 0 on a cache hit */
+    int mesh_cache_hit;        /* 1 when the mesh was already resident */
+} render_timing;
+
+typedef struct render_options {
+    int floor;                 /* 1: draw the mesh with a flat one-colour shader instead of
+                                  the style's layers (the benchmark's floor) */
+} render_options;
+
+/* Creates the per-context resources on gl (which must be current on this thread):
+ * compiles and links every program. Returns NULL with PS_ERR_GL and the info log in err
+ * on failure. desc may be NULL. The render_ctx does not own gl. */
+render_ctx *render_create(gl_context *gl, const render_desc *desc, ps_error *err);
+
+/* Renders s on m (the mesh s->mesh resolved by the caller) and returns s->width x
+ * s->height RGBA8 pixels, straight alpha, top row first, in a malloc'd buffer *out that
+ * the caller frees. mesh_key identifies m's contents for the GPU cache (e.g.
+ * "builtin:sphere" or "sha256:..."); NULL means "do not cache" (uploaded for this frame
+ * only). timing and opts may be NULL. */
+ps_code render_frame(render_ctx *r, const style *s, const mesh *m, const char *mesh_key,
+                     const render_options *opts, uint8_t **out, render_timing *timing,
+                     ps_error *err);
+
+/* Drops the cached GPU copy of mesh_key, if any (after a mesh is deleted). */
+void render_forget_mesh(render_ctx *r, const char *mesh_key);
+
+/* Bytes of GPU memory held by the mesh cache. */
+size_t render_mesh_cache_bytes(const render_ctx *r);
+
+/* Frees every GL resource (gl must be current); NULL does nothing. */
+void render_destroy(render_ctx *r);
+
+#endif

@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Installs every Debian package primshade needs to build, test and run, and the
+# npm packages of the browser tests. Idempotent and quiet when all is there.
+# Usage: scripts/setup.sh [--runtime]   (--runtime: only what `primshade serve` needs)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+RUNTIME_PKGS="libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 libmicrohttpd12 \
+libopenimageio2.4 libjansson4 libassimp5 libpng16-16"
+BUILD_PKGS="build-essential cmake pkg-config ca-certificates libegl-dev libosmesa6-dev \
+libmicrohttpd-dev libopenimageio-dev libjansson-dev libassimp-dev libcmocka-dev \
+libpng-dev python3 python3-glad"
+TEST_PKGS="assimp-testmodels chromium curl valgrind clang libclang-rt-14-dev \
+systemd python3-yaml"
+
+pkgs="$RUNTIME_PKGS"
+[ "${1:-}" = "--runtime" ] || pkgs="$pkgs $BUILD_PKGS $TEST_PKGS"
+# Node.js may come from elsewhere (a newer nodejs that conflicts with Debian's npm):
+# take Debian's only when there is none.
+if [ "${1:-}" != "--runtime" ] && ! command -v npm >/dev/null 2>&1; then pkgs="$pkgs nodejs npm"; fi
+
+missing=""
+for p in $pkgs; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
+done
+if [ -n "$missing" ]; then
+  echo "setup: installing$missing" >&2
+  SUDO=""; [ "$(id -u)" = 0 ] || SUDO=sudo
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends $missing >/dev/null
+fi
+
+if [ "${1:-}" != "--runtime" ] && [ ! -d tests/web/node_modules/playwright-core ]; then
+  echo "setup: installing npm test packages" >&2
+  (cd tests/web && npm ci --no-audit --no-fund --silent)
+fi

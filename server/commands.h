@@ -1,0 +1,12 @@
+/* commands.h — the subcommands of the primshade executable. Each takes the arguments
+ * after its own name (argv[0] is the subcommand) and returns the process exit code:
+ * 0 success, 1 failure of the work, 2 bad usage. */
+#ifndef PS_COMMANDS_H
+#define PS_COMMANDS_H
+
+int cli_render(int argc, char **argv);     /* cli.c: render STYLE.json -o OUT.png */
+int cli_validate(int argc, char **argv);   /* cli.c: validate STYLE.json */
+int cli_info(int argc, char **argv);       /* cli.c: backends, GL renderer and version */
+int serve_main(int argc, char **argv);     /* serve.c: the HTTP daemon */
+
+#endif

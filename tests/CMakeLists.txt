@@ -1,0 +1,50 @@
+# The test suite, in tiers (all run by ctest; none skipped by default):
+#   unit/    cmocka tests of one core module each (test_<module>.c)
+#   render/  cmocka tests that render on real GL contexts (EGL and OSMesa)
+#   http/    black-box tests of the real daemon on a free port (python3 stdlib unittest)
+#   web/     the editor in real Chromium through playwright-core (node:test)
+#   deploy/  checks of the deployment files
+pkg_check_modules(CMOCKA REQUIRED IMPORTED_TARGET cmocka)
+
+set(PS_TEST_ENV
+  "PS_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
+  "PS_BUILD_DIR=${CMAKE_BINARY_DIR}"
+  "PS_PRIMSHADE=${CMAKE_BINARY_DIR}/primshade"
+  "PS_ASSIMP_MODELS=/usr/share/assimp/models"
+  "PS_BUNNY_JS=${CMAKE_SOURCE_DIR}/tests/web/node_modules/bunny/index.js"
+  "PS_TEST_OUT=${CMAKE_BINARY_DIR}/test-out"
+  "ASAN_OPTIONS=detect_leaks=0"
+  "XDG_RUNTIME_DIR=/tmp")
+
+add_library(ps_testutil STATIC testutil.c)
+target_link_libraries(ps_testutil PUBLIC ps_core PkgConfig::CMOCKA)
+target_compile_options(ps_testutil PRIVATE ${PS_C_WARNINGS})
+
+foreach(tier unit render)
+  file(GLOB tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${tier}/test_*.c)
+  foreach(src ${tests})
+    get_filename_component(name ${src} NAME_WE)
+    add_executable(${tier}_${name} ${src})
+    target_link_libraries(${tier}_${name} PRIVATE ps_testutil)
+    target_compile_options(${tier}_${name} PRIVATE ${PS_C_WARNINGS})
+    add_test(NAME ${tier}/${name} COMMAND ${tier}_${name})
+    set_tests_properties(${tier}/${name} PROPERTIES ENVIRONMENT "${PS_TEST_ENV}" TIMEOUT 600 LABELS ${tier})
+  endforeach()
+endforeach()
+
+# Script tiers: python3 (Debian's, for python3-yaml) and node.
+find_program(NODE node)
+foreach(tier http deploy)
+  file(GLOB tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${tier}/test_*.py)
+  foreach(src ${tests})
+    get_filename_component(name ${src} NAME_WE)
+    add_test(NAME ${tier}/${name} COMMAND ${PYTHON3_SYSTEM} -u ${src})
+    set_tests_properties(${tier}/${name} PROPERTIES ENVIRONMENT "${PS_TEST_ENV}" TIMEOUT 900 LABELS ${tier})
+  endforeach()
+endforeach()
+file(GLOB web_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/web/*.test.mjs)
+foreach(src ${web_tests})
+  get_filename_component(name ${src} NAME_WE)
+  add_test(NAME web/${name} COMMAND ${NODE} --test ${src})
+  set_tests_properties(web/${name} PROPERTIES ENVIRONMENT "${PS_TEST_ENV}" TIMEOUT 900 LABELS web)
+endforeach()
