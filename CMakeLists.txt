@@ -39,8 +39,7 @@ pkg_check_modules(ASSIMP REQUIRED IMPORTED_TARGET assimp)
 pkg_check_modules(MHD REQUIRED IMPORTED_TARGET libmicrohttpd)
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng)
-# OSMesa is only dlopen()ed at run time (newer Mesa dropped it): we need its header alone.
-find_path(OSMESA_INCLUDE_DIR GL/osmesa.h REQUIRED)
+# OSMesa is only dlopen()ed at run time (newer Mesa dropped it): nothing to find here.
 
 # --- GL loader: python3-glad, generated at build time (multi-context: one GladGLContext
 # per backend context, so EGL and OSMesa live in one binary).
@@ -58,27 +57,32 @@ add_library(ps_glad STATIC ${GLAD_DIR}/src/gl.c)
 target_include_directories(ps_glad PUBLIC ${GLAD_DIR}/include)
 set_target_properties(ps_glad PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
-# --- shaders embedded as C strings
-file(GLOB PS_SHADERS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/shaders/*.glsl)
+# --- shaders (and the presets) embedded as C strings
+function(ps_embed prefix dir ext out)
+  file(GLOB inputs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/${dir}/*.${ext})
+  add_custom_command(
+    OUTPUT ${out}
+    COMMAND ${CMAKE_COMMAND} -DOUT=${out} -DSRC_DIR=${CMAKE_SOURCE_DIR}/${dir} -DEXT=${ext}
+            -DPREFIX=${prefix} -P ${CMAKE_SOURCE_DIR}/scripts/embed_files.cmake
+    DEPENDS ${inputs} ${CMAKE_SOURCE_DIR}/scripts/embed_files.cmake
+    COMMENT "Embedding ${dir}/*.${ext}")
+endfunction()
 set(PS_SHADERS_C ${CMAKE_BINARY_DIR}/shaders_embedded.c)
-add_custom_command(
-  OUTPUT ${PS_SHADERS_C}
-  COMMAND ${CMAKE_COMMAND} -DOUT=${PS_SHADERS_C} -DSRC_DIR=${CMAKE_SOURCE_DIR}/shaders
-          -P ${CMAKE_SOURCE_DIR}/scripts/embed_shaders.cmake
-  DEPENDS ${PS_SHADERS} ${CMAKE_SOURCE_DIR}/scripts/embed_shaders.cmake
-  COMMENT "Embedding shaders")
+set(PS_PRESETS_C ${CMAKE_BINARY_DIR}/presets_embedded.c)
+ps_embed(ps_shader shaders glsl ${PS_SHADERS_C})
+ps_embed(ps_preset presets json ${PS_PRESETS_C})
 
 # --- core library
 file(GLOB PS_CORE_SRC CONFIGURE_DEPENDS core/*.c core/*.cpp)
 add_library(ps_core STATIC ${PS_CORE_SRC} ${PS_SHADERS_C})
-target_include_directories(ps_core PUBLIC ${CMAKE_SOURCE_DIR}/core PRIVATE ${OSMESA_INCLUDE_DIR})
+target_include_directories(ps_core PUBLIC ${CMAKE_SOURCE_DIR}/core)
 target_compile_options(ps_core PRIVATE $<$<COMPILE_LANGUAGE:C>:${PS_C_WARNINGS}> $<$<COMPILE_LANGUAGE:CXX>:${PS_WARNINGS}>)
 target_link_libraries(ps_core PUBLIC ps_glad PkgConfig::EGL PkgConfig::JANSSON PkgConfig::ASSIMP
                       PkgConfig::OIIO PkgConfig::PNG Threads::Threads ${CMAKE_DL_LIBS} m)
 
 # --- the primshade executable (CLI and daemon)
 file(GLOB PS_SERVER_SRC CONFIGURE_DEPENDS server/*.c)
-add_executable(primshade ${PS_SERVER_SRC})
+add_executable(primshade ${PS_SERVER_SRC} ${PS_PRESETS_C})
 target_compile_options(primshade PRIVATE ${PS_C_WARNINGS})
 target_compile_definitions(primshade PRIVATE PS_VERSION="${PROJECT_VERSION}"
                            PS_WEB_DIR_DEFAULT="${CMAKE_SOURCE_DIR}/web")

@@ -13,6 +13,10 @@
 
 #include <stdarg.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 /* X-macro: code, stable string name (used in JSON error bodies). */
 #define PS_ERROR_CODES(X)                                                              \
     X(PS_OK, "ok")                                                                     \
@@ -55,5 +59,9 @@ const char *ps_error_code_name(ps_code code);
 /* Formats "path: message" (or "line L, column C: message", or just the message) into
  * buf of size n; returns buf. */
 char *ps_error_format(const ps_error *err, char *buf, int n);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

@@ -18,6 +18,7 @@ set(PS_TEST_ENV
 
 add_library(ps_testutil STATIC testutil.c)
 target_link_libraries(ps_testutil PUBLIC ps_core PkgConfig::CMOCKA)
+target_include_directories(ps_testutil PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_options(ps_testutil PRIVATE ${PS_C_WARNINGS})
 
 foreach(tier unit render)

@@ -1,0 +1,616 @@
+/* render.c — the deferred renderer of one GL context. See render.h for the passes.
+ *
+ * Every GL object lives for the render_ctx's life: programs are built in render_create,
+ * targets are (re)allocated only when a frame needs a larger size, meshes are uploaded
+ * once per key and kept in an LRU cache bounded in bytes. Nothing GL-side is created per
+ * frame except for uncached meshes. */
+#include "render.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include <glad/gl.h>
+
+#include "camera.h"
+#include "shading.h"
+
+const char *ps_shader_source(const char *name); /* generated: shaders/ embedded */
+
+#define RAMP_WIDTH 256
+#define MAX_SAMPLES (64L * 1024 * 1024) /* width*height*antialias^2 cap, see docs/RENDERING.md */
+#define DEG2RAD (3.14159265358979323846 / 180.0)
+
+typedef struct gpu_mesh {
+    char *key;
+    GLuint vao, vbo[3], ibo;
+    GLsizei count;
+    size_t bytes;
+    unsigned long long last_used;
+} gpu_mesh;
+
+typedef struct target {
+    int w, h;
+    GLuint fbo_g, tex_normal, tex_tangent, tex_position, rb_depth;
+    GLuint fbo_k, tex_kappa;
+    GLuint fbo_c, tex_color;
+    int ow, oh;
+    GLuint fbo_out, rb_out;
+} target;
+
+struct render_ctx {
+    gl_context *ctx;
+    GladGLContext *gl;
+    GLuint prog_geom, prog_curv, prog_shade, prog_resolve, prog_flat;
+    struct {
+        GLint g_view, g_proj, f_view, f_proj;
+        GLint k_normal, k_position, k_stride, k_spp;
+        GLint s_nlayers, s_background, s_ortho, s_up, s_x, s_normal, s_tangent, s_position, s_kappa, s_ramps;
+        GLint r_color, r_aa, r_height;
+    } loc;
+    GLuint ubo_layers, tex_ramps, empty_vao;
+    float ramp_cache[STYLE_MAX_LAYERS][RAMP_WIDTH * 4];
+    int ramp_valid[STYLE_MAX_LAYERS];
+    target t;
+    GLint max_size;
+    gpu_mesh *meshes;
+    int nmeshes, cap;
+    size_t mesh_bytes, mesh_budget;
+    unsigned long long tick;
+};
+
+static double now_ms(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
+}
+
+/* ---- programs ---- */
+
+static GLuint compile(GladGLContext *gl, GLenum type, const char *name, ps_error *err)
+{
+    const char *src = ps_shader_source(name);
+    if (!src) {
+        ps_error_set(err, PS_ERR_INTERNAL, NULL, "shader %s is not embedded", name);
+        return 0;
+    }
+    GLuint s = gl->CreateShader(type);
+    gl->ShaderSource(s, 1, &src, NULL);
+    gl->CompileShader(s);
+    GLint ok = 0;
+    gl->GetShaderiv(s, GL_COMPILE_STATUS, &ok);
+    if (!ok) {
+        char log[1024] = "";
+        gl->GetShaderInfoLog(s, sizeof log, NULL, log);
+        ps_error_set(err, PS_ERR_GL, NULL, "shader %s does not compile: %s", name, log);
+        gl->DeleteShader(s);
+        return 0;
+    }
+    return s;
+}
+
+static GLuint program(GladGLContext *gl, const char *vs_name, const char *fs_name, ps_error *err)
+{
+    GLuint vs = compile(gl, GL_VERTEX_SHADER, vs_name, err);
+    if (!vs) return 0;
+    GLuint fs = compile(gl, GL_FRAGMENT_SHADER, fs_name, err);
+    if (!fs) {
+        gl->DeleteShader(vs);
+        return 0;
+    }
+    GLuint p = gl->CreateProgram();
+    gl->AttachShader(p, vs);
+    gl->AttachShader(p, fs);
+    gl->BindAttribLocation(p, 0, "a_position");
+    gl->BindAttribLocation(p, 1, "a_normal");
+    gl->BindAttribLocation(p, 2, "a_tangent");
+    gl->LinkProgram(p);
+    gl->DeleteShader(vs);
+    gl->DeleteShader(fs);
+    GLint ok = 0;
+    gl->GetProgramiv(p, GL_LINK_STATUS, &ok);
+    if (!ok) {
+        char log[1024] = "";
+        gl->GetProgramInfoLog(p, sizeof log, NULL, log);
+        ps_error_set(err, PS_ERR_GL, NULL, "program %s + %s does not link: %s", vs_name, fs_name, log);
+        gl->DeleteProgram(p);
+        return 0;
+    }
+    return p;
+}
+
+render_ctx *render_create(gl_context *ctx, const render_desc *desc, ps_error *err)
+{
+    render_ctx *r = calloc(1, sizeof *r);
+    if (!r) {
+        ps_error_set(err, PS_ERR_NOMEM, NULL, "out of memory");
+        return NULL;
+    }
+    r->ctx = ctx;
+    r->gl = gl_backend_gl(ctx);
+    r->mesh_budget = desc && desc->mesh_cache_bytes ? desc->mesh_cache_bytes : (size_t)256 << 20;
+    GladGLContext *gl = r->gl;
+    if (!(r->prog_geom = program(gl, "geometry.vert.glsl", "geometry.frag.glsl", err)) ||
+        !(r->prog_flat = program(gl, "geometry.vert.glsl", "flat.frag.glsl", err)) ||
+        !(r->prog_curv = program(gl, "fullscreen.vert.glsl", "curvature.frag.glsl", err)) ||
+        !(r->prog_shade = program(gl, "fullscreen.vert.glsl", "shade.frag.glsl", err)) ||
+        !(r->prog_resolve = program(gl, "fullscreen.vert.glsl", "resolve.frag.glsl", err))) {
+        render_destroy(r);
+        return NULL;
+    }
+#define LOC(field, prog, name) r->loc.field = gl->GetUniformLocation(r->prog, name)
+    LOC(g_view, prog_geom, "u_view");
+    LOC(g_proj, prog_geom, "u_proj");
+    LOC(f_view, prog_flat, "u_view");
+    LOC(f_proj, prog_flat, "u_proj");
+    LOC(k_normal, prog_curv, "u_normal");
+    LOC(k_position, prog_curv, "u_position");
+    LOC(k_stride, prog_curv, "u_stride");
+    LOC(k_spp, prog_curv, "u_samples_per_pixel");
+    LOC(s_nlayers, prog_shade, "u_nlayers");
+    LOC(s_background, prog_shade, "u_background");
+    LOC(s_ortho, prog_shade, "u_orthographic");
+    LOC(s_up, prog_shade, "u_up_view");
+    LOC(s_x, prog_shade, "u_x_view");
+    LOC(s_normal, prog_shade, "u_normal");
+    LOC(s_tangent, prog_shade, "u_tangent");
+    LOC(s_position, prog_shade, "u_position");
+    LOC(s_kappa, prog_shade, "u_kappa");
+    LOC(s_ramps, prog_shade, "u_ramps");
+    LOC(r_color, prog_resolve, "u_color");
+    LOC(r_aa, prog_resolve, "u_aa");
+    LOC(r_height, prog_resolve, "u_height");
+#undef LOC
+    GLuint block = gl->GetUniformBlockIndex(r->prog_shade, "Layers");
+    gl->UniformBlockBinding(r->prog_shade, block, 0);
+    gl->GenBuffers(1, &r->ubo_layers);
+    gl->BindBuffer(GL_UNIFORM_BUFFER, r->ubo_layers);
+    gl->BufferData(GL_UNIFORM_BUFFER, STYLE_MAX_LAYERS * 64, NULL, GL_DYNAMIC_DRAW);
+    gl->GenTextures(1, &r->tex_ramps);
+    gl->BindTexture(GL_TEXTURE_2D_ARRAY, r->tex_ramps);
+    gl->TexImage3D(GL_TEXTURE_2D_ARRAY, 0, GL_RGBA16F, RAMP_WIDTH, 1, STYLE_MAX_LAYERS, 0, GL_RGBA, GL_FLOAT, NULL);
+    gl->TexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    gl->TexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    gl->TexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    gl->TexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    gl->GenVertexArrays(1, &r->empty_vao);
+    GLint mt = 0, mr = 0;
+    gl->GetIntegerv(GL_MAX_TEXTURE_SIZE, &mt);
+    gl->GetIntegerv(GL_MAX_RENDERBUFFER_SIZE, &mr);
+    r->max_size = mt < mr ? mt : mr;
+    if (gl->GetError() != GL_NO_ERROR) {
+        ps_error_set(err, PS_ERR_GL, NULL, "GL error while creating the renderer's resources");
+        render_destroy(r);
+        return NULL;
+    }
+    return r;
+}
+
+/* ---- targets ---- */
+
+static GLuint make_tex(GladGLContext *gl, GLenum ifmt, GLenum fmt, GLenum type, int w, int h, GLenum filter)
+{
+    GLuint t;
+    gl->GenTextures(1, &t);
+    gl->BindTexture(GL_TEXTURE_2D, t);
+    gl->TexImage2D(GL_TEXTURE_2D, 0, (GLint)ifmt, w, h, 0, fmt, type, NULL);
+    gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, (GLint)filter);
+    gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, (GLint)filter);
+    gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
+    gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
+    return t;
+}
+
+static void free_target(GladGLContext *gl, target *t)
+{
+    GLuint fbos[] = {t->fbo_g, t->fbo_k, t->fbo_c, t->fbo_out};
+    GLuint texs[] = {t->tex_normal, t->tex_tangent, t->tex_position, t->tex_kappa, t->tex_color};
+    GLuint rbs[] = {t->rb_depth, t->rb_out};
+    gl->DeleteFramebuffers(4, fbos);
+    gl->DeleteTextures(5, texs);
+    gl->DeleteRenderbuffers(2, rbs);
+    memset(t, 0, sizeof *t);
+}
+
+/* Sample-rate targets are kept at least as large as the largest frame seen (frames
+ * render into the lower-left corner through the viewport); output-rate ones likewise. */
+static ps_code ensure_target(render_ctx *r, int w, int h, int ow, int oh, ps_error *err)
+{
+    GladGLContext *gl = r->gl;
+    target *t = &r->t;
+    if (w <= t->w && h <= t->h && ow <= t->ow && oh <= t->oh) return PS_OK;
+    int nw = w > t->w ? w : t->w, nh = h > t->h ? h : t->h;
+    int now_ = ow > t->ow ? ow : t->ow, noh = oh > t->oh ? oh : t->oh;
+    free_target(gl, t);
+    t->w = nw, t->h = nh, t->ow = now_, t->oh = noh;
+
+    t->tex_normal = make_tex(gl, GL_RGBA16F, GL_RGBA, GL_FLOAT, nw, nh, GL_NEAREST);
+    t->tex_tangent = make_tex(gl, GL_RGBA16F, GL_RGBA, GL_FLOAT, nw, nh, GL_NEAREST);
+    t->tex_position = make_tex(gl, GL_RGBA32F, GL_RGBA, GL_FLOAT, nw, nh, GL_NEAREST);
+    gl->GenRenderbuffers(1, &t->rb_depth);
+    gl->BindRenderbuffer(GL_RENDERBUFFER, t->rb_depth);
+    gl->RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, nw, nh);
+    gl->GenFramebuffers(1, &t->fbo_g);
+    gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo_g);
+    gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, t->tex_normal, 0);
+    gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT1, GL_TEXTURE_2D, t->tex_tangent, 0);
+    gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT2, GL_TEXTURE_2D, t->tex_position, 0);
+    gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, t->rb_depth);
+    const GLenum bufs[] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1, GL_COLOR_ATTACHMENT2};
+    gl->DrawBuffers(3, bufs);
+    GLenum st1 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
+
+    t->tex_kappa = make_tex(gl, GL_R32F, GL_RED, GL_FLOAT, nw, nh, GL_NEAREST);
+    gl->GenFramebuffers(1, &t->fbo_k);
+    gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo_k);
+    gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, t->tex_kappa, 0);
+    GLenum st2 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
+
+    t->tex_color = make_tex(gl, GL_RGBA16F, GL_RGBA, GL_FLOAT, nw, nh, GL_NEAREST);
+    gl->GenFramebuffers(1, &t->fbo_c);
+    gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo_c);
+    gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, t->tex_color, 0);
+    gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, t->rb_depth);
+    GLenum st3 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
+
+    gl->GenRenderbuffers(1, &t->rb_out);
+    gl->BindRenderbuffer(GL_RENDERBUFFER, t->rb_out);
+    gl->RenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, now_, noh);
+    gl->GenFramebuffers(1, &t->fbo_out);
+    gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo_out);
+    gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, t->rb_out);
+    GLenum st4 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
+    if (st1 != GL_FRAMEBUFFER_COMPLETE || st2 != GL_FRAMEBUFFER_COMPLETE || st3 != GL_FRAMEBUFFER_COMPLETE ||
+        st4 != GL_FRAMEBUFFER_COMPLETE || gl->GetError() != GL_NO_ERROR) {
+        free_target(gl, t);
+        return ps_error_set(err, PS_ERR_GL, NULL, "cannot allocate %dx%d render targets (out of GL memory?)", nw, nh);
+    }
+    return PS_OK;
+}
+
+/* ---- the mesh cache ---- */
+
+static void free_gpu_mesh(GladGLContext *gl, gpu_mesh *g)
+{
+    gl->DeleteVertexArrays(1, &g->vao);
+    gl->DeleteBuffers(3, g->vbo);
+    gl->DeleteBuffers(1, &g->ibo);
+    free(g->key);
+}
+
+static ps_code upload(render_ctx *r, const mesh *m, gpu_mesh *g, ps_error *err)
+{
+    GladGLContext *gl = r->gl;
+    memset(g, 0, sizeof *g);
+    gl->GenVertexArrays(1, &g->vao);
+    gl->BindVertexArray(g->vao);
+    gl->GenBuffers(3, g->vbo);
+    size_t nv = m->nvertices;
+    gl->BindBuffer(GL_ARRAY_BUFFER, g->vbo[0]);
+    gl->BufferData(GL_ARRAY_BUFFER, (GLsizeiptr)(nv * 12), m->positions, GL_STATIC_DRAW);
+    gl->VertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 0, NULL);
+    gl->EnableVertexAttribArray(0);
+    gl->BindBuffer(GL_ARRAY_BUFFER, g->vbo[1]);
+    gl->BufferData(GL_ARRAY_BUFFER, (GLsizeiptr)(nv * 12), m->normals, GL_STATIC_DRAW);
+    gl->VertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 0, NULL);
+    gl->EnableVertexAttribArray(1);
+    g->bytes = nv * 24 + (size_t)m->ntriangles * 12;
+    if (m->tangents) {
+        gl->BindBuffer(GL_ARRAY_BUFFER, g->vbo[2]);
+        gl->BufferData(GL_ARRAY_BUFFER, (GLsizeiptr)(nv * 16), m->tangents, GL_STATIC_DRAW);
+        gl->VertexAttribPointer(2, 4, GL_FLOAT, GL_FALSE, 0, NULL);
+        gl->EnableVertexAttribArray(2);
+        g->bytes += nv * 16;
+    } else {
+        gl->DisableVertexAttribArray(2);
+        gl->VertexAttrib4f(2, 0, 0, 0, 0);
+    }
+    gl->GenBuffers(1, &g->ibo);
+    gl->BindBuffer(GL_ELEMENT_ARRAY_BUFFER, g->ibo);
+    gl->BufferData(GL_ELEMENT_ARRAY_BUFFER, (GLsizeiptr)((size_t)m->ntriangles * 12), m->indices, GL_STATIC_DRAW);
+    gl->BindVertexArray(0);
+    g->count = (GLsizei)(m->ntriangles * 3);
+    if (gl->GetError() != GL_NO_ERROR) {
+        free_gpu_mesh(gl, g);
+        memset(g, 0, sizeof *g);
+        return ps_error_set(err, PS_ERR_GL, NULL, "cannot upload the mesh (%u triangles) to the GPU", m->ntriangles);
+    }
+    return PS_OK;
+}
+
+static void evict_to(render_ctx *r, size_t budget)
+{
+    while (r->mesh_bytes > budget && r->nmeshes > 0) {
+        int oldest = 0;
+        for (int i = 1; i < r->nmeshes; i++)
+            if (r->meshes[i].last_used < r->meshes[oldest].last_used) oldest = i;
+        r->mesh_bytes -= r->meshes[oldest].bytes;
+        free_gpu_mesh(r->gl, &r->meshes[oldest]);
+        r->meshes[oldest] = r->meshes[--r->nmeshes];
+    }
+}
+
+/* Returns the resident copy of key (uploading m on a miss), or fills *tmp and returns it
+ * for key == NULL. */
+static gpu_mesh *resident(render_ctx *r, const mesh *m, const char *key, gpu_mesh *tmp, int *hit, ps_error *err)
+{
+    *hit = 0;
+    if (!key) return upload(r, m, tmp, err) == PS_OK ? tmp : NULL;
+    for (int i = 0; i < r->nmeshes; i++)
+        if (!strcmp(r->meshes[i].key, key)) {
+            r->meshes[i].last_used = ++r->tick;
+            *hit = 1;
+            return &r->meshes[i];
+        }
+    gpu_mesh g;
+    if (upload(r, m, &g, err) != PS_OK) return NULL;
+    if (g.bytes > r->mesh_budget) { /* larger than the whole cache: use once */
+        *tmp = g;
+        return tmp;
+    }
+    evict_to(r, r->mesh_budget - g.bytes);
+    if (r->nmeshes == r->cap) {
+        int ncap = r->cap ? r->cap * 2 : 8;
+        gpu_mesh *nm = realloc(r->meshes, (size_t)ncap * sizeof *nm);
+        if (!nm) {
+            free_gpu_mesh(r->gl, &g);
+            ps_error_set(err, PS_ERR_NOMEM, NULL, "out of memory");
+            return NULL;
+        }
+        r->meshes = nm, r->cap = ncap;
+    }
+    g.key = strdup(key);
+    g.last_used = ++r->tick;
+    r->meshes[r->nmeshes] = g;
+    r->mesh_bytes += g.bytes;
+    return &r->meshes[r->nmeshes++];
+}
+
+void render_forget_mesh(render_ctx *r, const char *key)
+{
+    for (int i = 0; i < r->nmeshes; i++)
+        if (!strcmp(r->meshes[i].key, key)) {
+            r->mesh_bytes -= r->meshes[i].bytes;
+            free_gpu_mesh(r->gl, &r->meshes[i]);
+            r->meshes[i] = r->meshes[--r->nmeshes];
+            return;
+        }
+}
+
+size_t render_mesh_cache_bytes(const render_ctx *r) { return r->mesh_bytes; }
+
+/* ---- a frame ---- */
+
+/* Packs the enabled layers into the std140 block (64 bytes each) and the ramps. */
+static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *block)
+{
+    GladGLContext *gl = r->gl;
+    int n = 0;
+    gl->BindTexture(GL_TEXTURE_2D_ARRAY, r->tex_ramps);
+    for (int i = 0; i < s->nlayers; i++) {
+        const style_layer *L = &s->layers[i];
+        if (!L->enabled || L->opacity <= 0) continue;
+        float *b = block + 16 * n;
+        shading_profile prof = shading_profile_make(L->falloff * DEG2RAD, L->cutoff * DEG2RAD);
+        b[0] = L->specularity;
+        b[1] = (float)(L->extent * DEG2RAD);
+        b[2] = (float)prof.beta;
+        b[3] = (float)prof.gamma;
+        b[4] = L->anisotropy;
+        b[5] = (float)(L->enhancement * DEG2RAD);
+        b[6] = L->transition;
+        b[7] = L->opacity;
+        const style_light *lt = &s->lights[L->light];
+        float v[3];
+        if (lt->type == STYLE_LIGHT_POINT) {
+            if (lt->space == STYLE_SPACE_WORLD) camera_transform_point(cam->view, lt->vec, v);
+            else memcpy(v, lt->vec, sizeof v);
+        } else {
+            if (lt->space == STYLE_SPACE_WORLD) camera_transform_dir(cam->view, lt->vec, v);
+            else memcpy(v, lt->vec, sizeof v);
+        }
+        b[8] = v[0], b[9] = v[1], b[10] = v[2];
+        b[11] = lt->type == STYLE_LIGHT_POINT ? 1.0f : 0.0f;
+        int flags[4] = {prof.step ? 1 : 0, (int)L->blend, L->tangents == STYLE_TANGENTS_MERIDIAN ? 1 : 0,
+                        L->geometric_term ? 1 : 0};
+        memcpy(b + 12, flags, sizeof flags);
+
+        float ramp[RAMP_WIDTH * 4];
+        float at[STYLE_MAX_STOPS], rgba[STYLE_MAX_STOPS * 4];
+        for (int k = 0; k < L->nstops; k++) {
+            at[k] = L->stops[k].at;
+            memcpy(rgba + 4 * k, L->stops[k].rgba, 4 * sizeof(float));
+        }
+        for (int x = 0; x < RAMP_WIDTH; x++) {
+            double c[4];
+            shading_ramp_sample(at, rgba, L->nstops, x / (double)(RAMP_WIDTH - 1), c);
+            for (int k = 0; k < 4; k++) ramp[4 * x + k] = (float)c[k];
+        }
+        if (!r->ramp_valid[n] || memcmp(ramp, r->ramp_cache[n], sizeof ramp) != 0) {
+            gl->TexSubImage3D(GL_TEXTURE_2D_ARRAY, 0, 0, 0, n, RAMP_WIDTH, 1, 1, GL_RGBA, GL_FLOAT, ramp);
+            memcpy(r->ramp_cache[n], ramp, sizeof ramp);
+            r->ramp_valid[n] = 1;
+        }
+        n++;
+    }
+    return n;
+}
+
+static void bind_tex(GladGLContext *gl, int unit, GLenum target_, GLuint tex, GLint loc)
+{
+    gl->ActiveTexture(GL_TEXTURE0 + (GLenum)unit);
+    gl->BindTexture(target_, tex);
+    gl->Uniform1i(loc, unit);
+}
+
+ps_code render_frame(render_ctx *r, const style *s, const mesh *m, const char *mesh_key,
+                     const render_options *opts, uint8_t **out, render_timing *timing, ps_error *err)
+{
+    GladGLContext *gl = r->gl;
+    render_timing tm = {0};
+    int floor_only = opts && opts->floor;
+    int ow = s->width, oh = s->height;
+    int aa = s->antialias > 0 ? s->antialias : 1;
+    /* Fit the supersampled frame into the GL size limit and the sample budget by lowering
+     * the antialias factor (documented in docs/RENDERING.md). */
+    while (aa > 1 && ((long)ow * aa > r->max_size || (long)oh * aa > r->max_size ||
+                      (long)ow * oh * aa * aa > MAX_SAMPLES))
+        aa /= 2;
+    if (ow > r->max_size || oh > r->max_size || (long)ow * oh > MAX_SAMPLES)
+        return ps_error_set(err, PS_ERR_TOO_LARGE, "width", "%dx%d exceeds this GL device's limit (%d per side)",
+                            ow, oh, r->max_size);
+    int w = ow * aa, h = oh * aa;
+    if (ensure_target(r, w, h, ow, oh, err) != PS_OK) return err ? err->code : PS_ERR_GL;
+
+    double t0 = now_ms();
+    gpu_mesh tmp = {0};
+    int hit = 0;
+    gpu_mesh *g = resident(r, m, mesh_key, &tmp, &hit, err);
+    if (!g) return err ? err->code : PS_ERR_GL;
+    tm.mesh_cache_hit = hit;
+    tm.upload_ms = hit ? 0 : now_ms() - t0;
+
+    camera_desc cd = {
+        .orthographic = s->camera.projection == STYLE_ORTHOGRAPHIC,
+        .fov_deg = s->camera.fov,
+        .azimuth_deg = s->camera.azimuth,
+        .elevation_deg = s->camera.elevation,
+        .zoom = s->camera.zoom,
+        .center = {m->center[0], m->center[1], m->center[2]},
+        .radius = m->radius,
+        .width = ow,
+        .height = oh,
+    };
+    camera cam;
+    camera_make(&cd, &cam);
+
+    gl->Viewport(0, 0, w, h);
+    gl->Disable(GL_BLEND);
+    gl->Enable(GL_DEPTH_TEST);
+    gl->DepthFunc(GL_LESS);
+    gl->Disable(GL_CULL_FACE);
+    double t1 = now_ms();
+    if (floor_only) {
+        gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_c);
+        gl->ClearColor(s->background[0] * s->background[3], s->background[1] * s->background[3],
+                       s->background[2] * s->background[3], s->background[3]);
+        gl->Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+        gl->UseProgram(r->prog_flat);
+        gl->UniformMatrix4fv(r->loc.f_view, 1, GL_FALSE, cam.view);
+        gl->UniformMatrix4fv(r->loc.f_proj, 1, GL_FALSE, cam.proj);
+        gl->BindVertexArray(g->vao);
+        gl->DrawElements(GL_TRIANGLES, g->count, GL_UNSIGNED_INT, NULL);
+        if (timing) gl->Finish();
+        tm.geometry_ms = now_ms() - t1;
+    } else {
+        /* 1. geometry */
+        gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_g);
+        gl->ClearColor(0, 0, 0, 0);
+        gl->Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+        gl->UseProgram(r->prog_geom);
+        gl->UniformMatrix4fv(r->loc.g_view, 1, GL_FALSE, cam.view);
+        gl->UniformMatrix4fv(r->loc.g_proj, 1, GL_FALSE, cam.proj);
+        gl->BindVertexArray(g->vao);
+        gl->DrawElements(GL_TRIANGLES, g->count, GL_UNSIGNED_INT, NULL);
+        if (timing) gl->Finish();
+        double t2 = now_ms();
+        tm.geometry_ms = t2 - t1;
+        gl->Disable(GL_DEPTH_TEST);
+        gl->BindVertexArray(r->empty_vao);
+
+        /* 2. curvature (skipped when no layer uses it) */
+        float block[STYLE_MAX_LAYERS * 16];
+        int nl = pack_layers(r, s, &cam, block);
+        int need_kappa = 0;
+        for (int i = 0; i < nl; i++) need_kappa |= block[16 * i + 5] != 0;
+        gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_k);
+        if (need_kappa) {
+            gl->UseProgram(r->prog_curv);
+            bind_tex(gl, 0, GL_TEXTURE_2D, r->t.tex_normal, r->loc.k_normal);
+            bind_tex(gl, 1, GL_TEXTURE_2D, r->t.tex_position, r->loc.k_position);
+            int stride = (int)lroundf(s->curvature.scale * (float)aa);
+            gl->Uniform1i(r->loc.k_stride, stride < 1 ? 1 : stride);
+            gl->Uniform1f(r->loc.k_spp, (float)aa);
+            gl->DrawArrays(GL_TRIANGLES, 0, 3);
+        } else {
+            gl->ClearColor(0, 0, 0, 0);
+            gl->Clear(GL_COLOR_BUFFER_BIT);
+        }
+        if (timing) gl->Finish();
+        double t3 = now_ms();
+        tm.curvature_ms = t3 - t2;
+
+        /* 3. shading */
+        gl->BindBuffer(GL_UNIFORM_BUFFER, r->ubo_layers);
+        if (nl) gl->BufferSubData(GL_UNIFORM_BUFFER, 0, nl * 64, block);
+        gl->BindBufferBase(GL_UNIFORM_BUFFER, 0, r->ubo_layers);
+        gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_c);
+        gl->UseProgram(r->prog_shade);
+        gl->Uniform1i(r->loc.s_nlayers, nl);
+        gl->Uniform4fv(r->loc.s_background, 1, s->background);
+        gl->Uniform1i(r->loc.s_ortho, cd.orthographic);
+        const float Y[3] = {0, 1, 0}, X[3] = {1, 0, 0};
+        float up[3], xv[3];
+        camera_transform_dir(cam.view, Y, up);
+        camera_transform_dir(cam.view, X, xv);
+        gl->Uniform3fv(r->loc.s_up, 1, up);
+        gl->Uniform3fv(r->loc.s_x, 1, xv);
+        bind_tex(gl, 0, GL_TEXTURE_2D, r->t.tex_normal, r->loc.s_normal);
+        bind_tex(gl, 1, GL_TEXTURE_2D, r->t.tex_tangent, r->loc.s_tangent);
+        bind_tex(gl, 2, GL_TEXTURE_2D, r->t.tex_position, r->loc.s_position);
+        bind_tex(gl, 3, GL_TEXTURE_2D, r->t.tex_kappa, r->loc.s_kappa);
+        bind_tex(gl, 4, GL_TEXTURE_2D_ARRAY, r->tex_ramps, r->loc.s_ramps);
+        gl->DrawArrays(GL_TRIANGLES, 0, 3);
+        if (timing) gl->Finish();
+        tm.shading_ms = now_ms() - t3;
+    }
+
+    /* 4. resolve and read back */
+    double t4 = now_ms();
+    gl->Disable(GL_DEPTH_TEST);
+    gl->BindVertexArray(r->empty_vao);
+    gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_out);
+    gl->Viewport(0, 0, ow, oh);
+    gl->UseProgram(r->prog_resolve);
+    bind_tex(gl, 0, GL_TEXTURE_2D, r->t.tex_color, r->loc.r_color);
+    gl->Uniform1i(r->loc.r_aa, aa);
+    gl->Uniform1i(r->loc.r_height, oh);
+    gl->DrawArrays(GL_TRIANGLES, 0, 3);
+    uint8_t *px = malloc((size_t)ow * (size_t)oh * 4);
+    if (!px) {
+        if (g == &tmp) free_gpu_mesh(gl, &tmp);
+        return ps_error_set(err, PS_ERR_NOMEM, NULL, "out of memory for a %dx%d image", ow, oh);
+    }
+    gl->PixelStorei(GL_PACK_ALIGNMENT, 1);
+    gl->ReadPixels(0, 0, ow, oh, GL_RGBA, GL_UNSIGNED_BYTE, px);
+    tm.readback_ms = now_ms() - t4;
+    gl->BindVertexArray(0);
+    if (g == &tmp) free_gpu_mesh(gl, &tmp);
+    GLenum e = gl->GetError();
+    if (e != GL_NO_ERROR) {
+        free(px);
+        return ps_error_set(err, PS_ERR_GL, NULL, "GL error 0x%x during the frame", e);
+    }
+    *out = px;
+    if (timing) *timing = tm;
+    return PS_OK;
+}
+
+void render_destroy(render_ctx *r)
+{
+    if (!r) return;
+    GladGLContext *gl = r->gl;
+    for (int i = 0; i < r->nmeshes; i++) free_gpu_mesh(gl, &r->meshes[i]);
+    free(r->meshes);
+    free_target(gl, &r->t);
+    GLuint progs[] = {r->prog_geom, r->prog_curv, r->prog_shade, r->prog_resolve, r->prog_flat};
+    for (int i = 0; i < 5; i++)
+        if (progs[i]) gl->DeleteProgram(progs[i]);
+    if (r->ubo_layers) gl->DeleteBuffers(1, &r->ubo_layers);
+    if (r->tex_ramps) gl->DeleteTextures(1, &r->tex_ramps);
+    if (r->empty_vao) gl->DeleteVertexArrays(1, &r->empty_vao);
+    free(r);
+}

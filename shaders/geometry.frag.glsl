@@ -1,0 +1,25 @@
+#version 330 core
+// Geometry pass, fragment stage: the G-buffer. Normals face the viewer (back faces of
+// open meshes are flipped) so every visible point shades like a front face.
+in vec3 v_position;
+in vec3 v_normal;
+in vec4 v_tangent;
+
+layout(location = 0) out vec4 o_normal;    // view-space unit normal, a = 1 on the mesh
+layout(location = 1) out vec4 o_tangent;   // view-space mesh tangent (xyz), a = 1 if any
+layout(location = 2) out vec4 o_position;  // view-space position, a = 1 on the mesh
+
+void main()
+{
+    vec3 n = normalize(v_normal);
+    if (!gl_FrontFacing) n = -n;
+    vec3 t = v_tangent.xyz;
+    float has_t = 0.0;
+    if (v_tangent.w > 0.5 && dot(t, t) > 1e-12) {
+        t = normalize(t - dot(t, n) * n);   // re-orthogonalise after interpolation
+        has_t = 1.0;
+    }
+    o_normal = vec4(n, 1.0);
+    o_tangent = vec4(t, has_t);
+    o_position = vec4(v_position, 1.0);
+}

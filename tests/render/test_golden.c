@@ -1,0 +1,138 @@
+/* test_golden.c — golden images of multi-layer styles on the built-in meshes and of every
+ * preset: each style is rendered on EGL and compared with its reviewed reference PNG.
+ *
+ * Styles: tests/render/golden/<name>.json and presets/<name>.json; references:
+ * tests/render/golden/<name>.png and tests/render/golden/preset-<name>.png.
+ * Tolerance: per channel |difference| <= 6/255 on all but 0.1% of the pixels, and a mean
+ * absolute difference below 0.5/255: room for a different Mesa build's rounding, not for
+ * a changed model. On failure the render and an amplified difference image are written
+ * to $PS_TEST_OUT/golden/. PS_UPDATE_GOLDEN=1 rewrites the references instead (review
+ * them before committing). */
+#include "testutil.h"
+
+#include <dirent.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "gl_backend.h"
+#include "image.h"
+#include "render.h"
+#include "style.h"
+
+static gl_context *ctx;
+static render_ctx *rc;
+
+static int setup(void **state)
+{
+    (void)state;
+    ps_error err = {0};
+    gl_backend_desc bd = {.kind = GL_BACKEND_EGL};
+    ctx = gl_backend_open(&bd, &err);
+    if (!ctx) fail_msg("EGL: %s", err.message);
+    rc = render_create(ctx, NULL, &err);
+    if (!rc) fail_msg("render_create: %s", err.message);
+    return 0;
+}
+
+static int teardown(void **state)
+{
+    (void)state;
+    render_destroy(rc);
+    gl_backend_close(ctx);
+    return 0;
+}
+
+/* Returns 1 when the render of json_path matches png_path. */
+static int check_one(const char *json_path, const char *png_path, const char *label)
+{
+    size_t len;
+    char *json = tu_read_file(json_path, &len);
+    style s;
+    ps_error err = {0};
+    if (style_parse(json, len, NULL, &s, &err) != PS_OK) fail_msg("%s: %s: %s", json_path, err.path, err.message);
+    free(json);
+    mesh *m = mesh_builtin(s.mesh + 8, 0, &err);
+    if (strncmp(s.mesh, "builtin:", 8) != 0 || !m) fail_msg("%s: golden styles use built-in meshes", json_path);
+    uint8_t *px = NULL;
+    if (render_frame(rc, &s, m, s.mesh, NULL, &px, NULL, &err) != PS_OK) fail_msg("%s: %s", json_path, err.message);
+    mesh_free(m);
+    const char *update = getenv("PS_UPDATE_GOLDEN");
+    if (update && !strcmp(update, "1")) {
+        if (image_write_file(png_path, px, s.width, s.height, NULL, &err) != PS_OK) fail_msg("%s", err.message);
+        print_message("  updated %s\n", png_path);
+        free(px);
+        return 1;
+    }
+    uint8_t *ref = NULL;
+    int rw = 0, rh = 0;
+    if (image_read_file(png_path, &ref, &rw, &rh, &err) != PS_OK)
+        fail_msg("%s: no reference (%s); run with PS_UPDATE_GOLDEN=1 and review", label, err.message);
+    if (rw != s.width || rh != s.height) fail_msg("%s: reference is %dx%d, render %dx%d", label, rw, rh, s.width, s.height);
+    size_t n = (size_t)rw * (size_t)rh * 4, over = 0;
+    double sum = 0;
+    uint8_t *diff = malloc(n);
+    for (size_t i = 0; i < n; i++) {
+        int d = abs((int)px[i] - (int)ref[i]);
+        sum += d;
+        if (d > 6) over++;
+        diff[i] = (i % 4 == 3) ? 255 : (uint8_t)(d * 16 > 255 ? 255 : d * 16);
+    }
+    double mean = sum / (double)n;
+    int ok = over <= n / 1000 && mean < 0.5;
+    print_message("  %-28s %zu values over 6/255, mean |diff| %.3f/255%s\n", label, over, mean, ok ? "" : "  FAIL");
+    if (!ok) {
+        char path[1024];
+        const char *dir = tu_out_dir("golden");
+        snprintf(path, sizeof path, "%s/%s.png", dir, label);
+        image_write_file(path, px, rw, rh, NULL, &err);
+        snprintf(path, sizeof path, "%s/%s.diff.png", dir, label);
+        image_write_file(path, diff, rw, rh, NULL, &err);
+    }
+    free(diff);
+    free(ref);
+    free(px);
+    return ok;
+}
+
+static int run_folder(const char *json_dir, const char *prefix)
+{
+    DIR *d = opendir(json_dir);
+    if (!d) fail_msg("cannot open %s", json_dir);
+    struct dirent *e;
+    int count = 0, failed = 0;
+    while ((e = readdir(d)) != NULL) {
+        size_t l = strlen(e->d_name);
+        if (l < 6 || strcmp(e->d_name + l - 5, ".json")) continue;
+        char name[256], json_path[1024], png_path[1024];
+        snprintf(name, sizeof name, "%s%.*s", prefix, (int)(l - 5), e->d_name);
+        snprintf(json_path, sizeof json_path, "%s/%s", json_dir, e->d_name);
+        snprintf(png_path, sizeof png_path, "%s/%s.png", tu_path("PS_SOURCE_DIR", "tests/render/golden"), name);
+        failed += !check_one(json_path, png_path, name);
+        count++;
+    }
+    closedir(d);
+    if (count == 0) fail_msg("no styles in %s", json_dir);
+    return failed;
+}
+
+static void test_golden_styles(void **state)
+{
+    (void)state;
+    assert_int_equal(run_folder(tu_path("PS_SOURCE_DIR", "tests/render/golden"), ""), 0);
+}
+
+static void test_presets(void **state)
+{
+    (void)state;
+    assert_int_equal(run_folder(tu_path("PS_SOURCE_DIR", "presets"), "preset-"), 0);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_golden_styles),
+        cmocka_unit_test(test_presets),
+    };
+    return cmocka_run_group_tests_name("golden", tests, setup, teardown);
+}

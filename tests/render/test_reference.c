@@ -1,0 +1,246 @@
+/* test_reference.c — GL renders of the built-in sphere against the double-precision
+ * reference evaluator (core/shading.c), on both backends.
+ *
+ * Set-up: orthographic camera, zoom 1 (the unit sphere's silhouette touches the image
+ * border), antialias 1, opaque black background, one layer whose ramp is
+ * K(u) = (u/pi, 1, 0): over black the pixel is then R = (u/pi) I(u), G = I(u), so one
+ * render checks both u and I. The reference evaluates the analytic sphere at the pixel.
+ *
+ * Error bound (also in docs/RENDERING.md): for every pixel inside 0.95 of the silhouette
+ * radius, each channel lies within [min, max] of the reference over the pixel's footprint
+ * (the centre and 8 points half a pixel away), widened by 3/255; and the mean absolute
+ * error over those pixels is below 0.75/255. The footprint absorbs the profile's steep
+ * edges (step profiles, small fall-offs) where one pixel spans a jump; the 3/255 covers
+ * 8-bit output, half-float intermediates and the tessellation of the sphere. */
+#include "testutil.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "gl_backend.h"
+#include "image.h"
+#include "render.h"
+#include "shading.h"
+#include "style.h"
+
+#define W 96
+#define H 96
+#define DEG (M_PI / 180.0)
+
+typedef struct fixture {
+    gl_context *ctx;
+    render_ctx *r;
+    mesh *sphere;
+    gl_backend_kind kind;
+} fixture;
+
+static int setup(void **state, gl_backend_kind kind)
+{
+    fixture *f = calloc(1, sizeof *f);
+    ps_error err = {0};
+    gl_backend_desc bd = {.kind = kind};
+    f->kind = kind;
+    f->ctx = gl_backend_open(&bd, &err);
+    if (!f->ctx) fail_msg("cannot open backend %d: %s", kind, err.message);
+    f->r = render_create(f->ctx, NULL, &err);
+    if (!f->r) fail_msg("render_create: %s", err.message);
+    f->sphere = mesh_builtin("sphere", 0, &err);
+    if (!f->sphere) fail_msg("mesh_builtin: %s", err.message);
+    *state = f;
+    return 0;
+}
+static int setup_egl(void **state) { return setup(state, GL_BACKEND_EGL); }
+static int setup_osmesa(void **state) { return setup(state, GL_BACKEND_OSMESA); }
+
+static int teardown(void **state)
+{
+    fixture *f = *state;
+    render_destroy(f->r);
+    gl_backend_close(f->ctx);
+    mesh_free(f->sphere);
+    free(f);
+    return 0;
+}
+
+typedef struct params {
+    double alpha, tau_deg, f_deg, c_deg, lambda;
+    double light[3];
+    int geometric;
+} params;
+
+static void reference(const params *p, double x, double y, double out[2])
+{
+    double r2 = x * x + y * y;
+    double n[3] = {x, y, sqrt(r2 < 1 ? 1 - r2 : 0)};
+    double v[3] = {0, 0, 1}, t[3];
+    shading_meridian_tangent(n, t);
+    shading_params sp = {.alpha = p->alpha, .tau = p->tau_deg * DEG, .falloff = p->f_deg * DEG,
+                         .cutoff = p->c_deg * DEG, .lambda = p->lambda, .geometric_term = p->geometric};
+    shading_sample s = shading_eval(&sp, n, v, p->light, t, 0);
+    out[0] = s.u / M_PI * s.intensity;
+    out[1] = s.intensity;
+}
+
+static void make_style(const params *p, style *s)
+{
+    style_defaults(s);
+    snprintf(s->mesh, sizeof s->mesh, "builtin:sphere");
+    s->width = W, s->height = H, s->antialias = 1;
+    s->camera.projection = STYLE_ORTHOGRAPHIC;
+    s->background[0] = s->background[1] = s->background[2] = 0, s->background[3] = 1;
+    s->nlights = 1;
+    memset(&s->lights[0], 0, sizeof s->lights[0]);
+    s->lights[0].type = STYLE_LIGHT_DIRECTIONAL;
+    s->lights[0].space = STYLE_SPACE_CAMERA;
+    double l = sqrt(p->light[0] * p->light[0] + p->light[1] * p->light[1] + p->light[2] * p->light[2]);
+    for (int k = 0; k < 3; k++) s->lights[0].vec[k] = (float)(p->light[k] / l);
+    s->nlayers = 1;
+    style_layer *L = &s->layers[0];
+    L->enabled = true;
+    L->light = 0;
+    L->specularity = (float)p->alpha;
+    L->extent = (float)p->tau_deg;
+    L->falloff = (float)p->f_deg;
+    L->cutoff = (float)p->c_deg;
+    L->anisotropy = (float)p->lambda;
+    L->tangents = STYLE_TANGENTS_MERIDIAN;
+    L->enhancement = 0;
+    L->geometric_term = p->geometric;
+    L->blend = STYLE_BLEND_ALPHA;
+    L->opacity = 1;
+    L->nstops = 2;
+    L->stops[0] = (style_stop){0, {0, 1, 0, 1}};
+    L->stops[1] = (style_stop){1, {1, 1, 0, 1}};
+}
+
+/* Renders p and compares; returns the number of pixels out of bound, and writes the
+ * render and a diff image to the output folder when any is. */
+static int compare(fixture *f, const params *p, double *mean_err)
+{
+    style s;
+    make_style(p, &s);
+    uint8_t *px = NULL;
+    ps_error err = {0};
+    if (render_frame(f->r, &s, f->sphere, "builtin:sphere", NULL, &px, NULL, &err) != PS_OK)
+        fail_msg("render_frame: %s", err.message);
+    int bad = 0, count = 0;
+    double sum = 0;
+    uint8_t *diff = calloc(W * H * 4, 1);
+    for (int py = 0; py < H; py++)
+        for (int pxl = 0; pxl < W; pxl++) {
+            double x = (pxl + 0.5) / W * 2 - 1, y = 1 - (py + 0.5) / H * 2;
+            uint8_t *d = diff + 4 * (py * W + pxl);
+            d[3] = 255;
+            if (x * x + y * y > 0.95 * 0.95) continue;
+            double lo[2] = {1e9, 1e9}, hi[2] = {-1e9, -1e9}, centre[2];
+            reference(p, x, y, centre);
+            for (int j = -1; j <= 1; j++)
+                for (int i = -1; i <= 1; i++) {
+                    double e[2];
+                    reference(p, x + i * 1.0 / W, y + j * 1.0 / H, e);
+                    for (int k = 0; k < 2; k++) lo[k] = fmin(lo[k], e[k]), hi[k] = fmax(hi[k], e[k]);
+                }
+            count++;
+            for (int k = 0; k < 2; k++) {
+                double got = px[4 * (py * W + pxl) + k] / 255.0;
+                sum += fabs(got - centre[k]) / 2;
+                if (got < lo[k] - 3.0 / 255 || got > hi[k] + 3.0 / 255) {
+                    bad++;
+                    d[k] = 255;
+                }
+            }
+        }
+    *mean_err = sum / count;
+    if (bad || *mean_err > 0.75 / 255) {
+        char name[512];
+        const char *dir = tu_out_dir("reference");
+        snprintf(name, sizeof name, "%s/%s_a%.2f_t%.0f_f%.0f_c%.0f_l%.2f.png", dir,
+                 f->kind == GL_BACKEND_EGL ? "egl" : "osmesa", p->alpha, p->tau_deg, p->f_deg, p->c_deg, p->lambda);
+        image_write_file(name, px, W, H, NULL, &err);
+        strcat(name, ".diff.png");
+        image_write_file(name, diff, W, H, NULL, &err);
+        print_message("  mismatch: %d channel values out of bound, mean error %.2f/255; render and diff in %s\n",
+                      bad, *mean_err * 255, dir);
+    }
+    free(diff);
+    free(px);
+    return bad;
+}
+
+static void test_grid(void **state)
+{
+    fixture *f = *state;
+    const double alphas[] = {0, 0.5, 1};
+    const double taus[] = {-30, 0, 40};
+    const double fc[][2] = {{90, 90}, {90, 180}, {30, 60}, {0, 0}, {60, 150}};
+    const double lambdas[] = {0, 0.6, -0.6};
+    const double lights[][3] = {{0, 0, 1}, {1, 1, 1}, {-0.6, 0.3, 0.5}};
+    int renders = 0, failures = 0;
+    double worst = 0;
+    for (size_t a = 0; a < 3; a++)
+        for (size_t t = 0; t < 3; t++)
+            for (size_t k = 0; k < 5; k++)
+                for (size_t l = 0; l < 3; l++) {
+                    params p = {alphas[a], taus[t], fc[k][0], fc[k][1], lambdas[l], {0, 0, 0}, 0};
+                    memcpy(p.light, lights[(a + t + k + l) % 3], sizeof p.light);
+                    double mean;
+                    int bad = compare(f, &p, &mean);
+                    if (bad || mean > 0.75 / 255) {
+                        failures++;
+                        print_message("  alpha %.2f tau %.0f f %.0f c %.0f lambda %.2f\n", p.alpha, p.tau_deg,
+                                      p.f_deg, p.c_deg, p.lambda);
+                    }
+                    worst = fmax(worst, mean);
+                    renders++;
+                }
+    print_message("  %d renders on %s, worst mean error %.3f/255\n", renders, gl_backend_name(f->ctx), worst * 255);
+    assert_int_equal(failures, 0);
+}
+
+static void test_geometric_term(void **state)
+{
+    fixture *f = *state;
+    params p = {0.7, 0, 40, 80, 0, {0.3, 0.5, 1}, 1};
+    double mean;
+    assert_int_equal(compare(f, &p, &mean), 0);
+    assert_true(mean <= 0.75 / 255);
+}
+
+/* The classic cases of MODEL.md through the whole pipeline: Phong diffuse is cos u. */
+static void test_lambert_is_cosine(void **state)
+{
+    fixture *f = *state;
+    params p = {0, 0, 90, 90, 0, {0, 0, 1}, 0};
+    style s;
+    make_style(&p, &s);
+    s.layers[0].nstops = 1;
+    s.layers[0].stops[0] = (style_stop){0, {1, 1, 1, 1}};
+    uint8_t *px = NULL;
+    ps_error err = {0};
+    assert_int_equal(render_frame(f->r, &s, f->sphere, "builtin:sphere", NULL, &px, NULL, &err), PS_OK);
+    /* The centre faces the light (I = 1); at radius 0.8, n.l = 0.6. */
+    int cx = W / 2, cy = H / 2;
+    assert_true(abs(px[4 * (cy * W + cx)] - 255) <= 2);
+    int x8 = (int)((0.8 + 1) / 2 * W);
+    double xx = (x8 + 0.5) / W * 2 - 1, yy = 1 - (cy + 0.5) / H * 2;
+    double expect = sqrt(1 - xx * xx - yy * yy);
+    assert_true(fabs(px[4 * (cy * W + x8)] / 255.0 - expect) <= 3.0 / 255);
+    /* Outside the silhouette: the background, opaque black. */
+    assert_int_equal(px[0], 0);
+    assert_int_equal(px[3], 255);
+    free(px);
+}
+
+int main(void)
+{
+    const struct CMUnitTest egl[] = {
+        cmocka_unit_test(test_lambert_is_cosine),
+        cmocka_unit_test(test_grid),
+        cmocka_unit_test(test_geometric_term),
+    };
+    int rc = cmocka_run_group_tests_name("reference_egl", egl, setup_egl, teardown);
+    rc |= cmocka_run_group_tests_name("reference_osmesa", egl, setup_osmesa, teardown);
+    return rc;
+}
