@@ -20,12 +20,14 @@
 const char *ps_shader_source(const char *name); /* generated: shaders/ embedded */
 
 #define RAMP_WIDTH 256
+#define RAMP_ROWS (2 * STYLE_MAX_LAYERS) /* two per layer: main and alternate/concave */
+#define LAYER_FLOATS 68                  /* 17 vec4 of the std140 Layer struct */
 #define MAX_SAMPLES (64L * 1024 * 1024) /* width*height*antialias^2 cap, see docs/RENDERING.md */
 #define DEG2RAD (3.14159265358979323846 / 180.0)
 
 typedef struct gpu_mesh {
     char *key;
-    GLuint vao, vbo[3], ibo;
+    GLuint vao, vbo[4], ibo;
     GLsizei count;
     size_t bytes;
     unsigned long long last_used;
@@ -33,7 +35,7 @@ typedef struct gpu_mesh {
 
 typedef struct target {
     int w, h;
-    GLuint fbo_g, tex_normal, tex_tangent, tex_position, rb_depth;
+    GLuint fbo_g, tex_normal, tex_tangent, tex_position, tex_uv, rb_depth;
     GLuint fbo_k, tex_kappa;
     GLuint fbo_c, tex_color;
     int ow, oh;
@@ -48,11 +50,14 @@ struct render_ctx {
         GLint g_view, g_proj, f_view, f_proj;
         GLint k_normal, k_position, k_stride, k_spp;
         GLint s_nlayers, s_background, s_ortho, s_up, s_x, s_normal, s_tangent, s_position, s_kappa, s_ramps;
+        GLint s_uv, s_inv_view, s_depth, s_height, s_mask[STYLE_MAX_MASKS], s_iso, s_iso_count, s_iso_color, s_iso_width;
         GLint r_color, r_aa, r_height;
     } loc;
     GLuint ubo_layers, tex_ramps, empty_vao;
-    float ramp_cache[STYLE_MAX_LAYERS][RAMP_WIDTH * 4];
-    int ramp_valid[STYLE_MAX_LAYERS];
+    float ramp_cache[RAMP_ROWS][RAMP_WIDTH * 4];
+    int ramp_valid[RAMP_ROWS];
+    GLuint tex_mask[STYLE_MAX_MASKS];
+    char *mask_key[STYLE_MAX_MASKS];
     target t;
     GLint max_size;
     gpu_mesh *meshes;
@@ -107,6 +112,7 @@ static GLuint program(GladGLContext *gl, const char *vs_name, const char *fs_nam
     gl->BindAttribLocation(p, 0, "a_position");
     gl->BindAttribLocation(p, 1, "a_normal");
     gl->BindAttribLocation(p, 2, "a_tangent");
+    gl->BindAttribLocation(p, 3, "a_uv");
     gl->LinkProgram(p);
     gl->DeleteShader(vs);
     gl->DeleteShader(fs);
@@ -160,6 +166,18 @@ render_ctx *render_create(gl_context *ctx, const render_desc *desc, ps_error *er
     LOC(s_position, prog_shade, "u_position");
     LOC(s_kappa, prog_shade, "u_kappa");
     LOC(s_ramps, prog_shade, "u_ramps");
+    LOC(s_uv, prog_shade, "u_uv");
+    LOC(s_inv_view, prog_shade, "u_inv_view");
+    LOC(s_depth, prog_shade, "u_depth");
+    LOC(s_height, prog_shade, "u_height");
+    LOC(s_mask[0], prog_shade, "u_mask0");
+    LOC(s_mask[1], prog_shade, "u_mask1");
+    LOC(s_mask[2], prog_shade, "u_mask2");
+    LOC(s_mask[3], prog_shade, "u_mask3");
+    LOC(s_iso, prog_shade, "u_iso");
+    LOC(s_iso_count, prog_shade, "u_iso_count");
+    LOC(s_iso_color, prog_shade, "u_iso_color");
+    LOC(s_iso_width, prog_shade, "u_iso_width");
     LOC(r_color, prog_resolve, "u_color");
     LOC(r_aa, prog_resolve, "u_aa");
     LOC(r_height, prog_resolve, "u_height");
@@ -168,10 +186,10 @@ render_ctx *render_create(gl_context *ctx, const render_desc *desc, ps_error *er
     gl->UniformBlockBinding(r->prog_shade, block, 0);
     gl->GenBuffers(1, &r->ubo_layers);
     gl->BindBuffer(GL_UNIFORM_BUFFER, r->ubo_layers);
-    gl->BufferData(GL_UNIFORM_BUFFER, STYLE_MAX_LAYERS * 64, NULL, GL_DYNAMIC_DRAW);
+    gl->BufferData(GL_UNIFORM_BUFFER, STYLE_MAX_LAYERS * LAYER_FLOATS * 4, NULL, GL_DYNAMIC_DRAW);
     gl->GenTextures(1, &r->tex_ramps);
     gl->BindTexture(GL_TEXTURE_2D_ARRAY, r->tex_ramps);
-    gl->TexImage3D(GL_TEXTURE_2D_ARRAY, 0, GL_RGBA16F, RAMP_WIDTH, 1, STYLE_MAX_LAYERS, 0, GL_RGBA, GL_FLOAT, NULL);
+    gl->TexImage3D(GL_TEXTURE_2D_ARRAY, 0, GL_RGBA16F, RAMP_WIDTH, 1, RAMP_ROWS, 0, GL_RGBA, GL_FLOAT, NULL);
     gl->TexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
     gl->TexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
     gl->TexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
@@ -207,10 +225,10 @@ static GLuint make_tex(GladGLContext *gl, GLenum ifmt, GLenum fmt, GLenum type, 
 static void free_target(GladGLContext *gl, target *t)
 {
     GLuint fbos[] = {t->fbo_g, t->fbo_k, t->fbo_c, t->fbo_out};
-    GLuint texs[] = {t->tex_normal, t->tex_tangent, t->tex_position, t->tex_kappa, t->tex_color};
+    GLuint texs[] = {t->tex_normal, t->tex_tangent, t->tex_position, t->tex_kappa, t->tex_color, t->tex_uv};
     GLuint rbs[] = {t->rb_depth, t->rb_out};
     gl->DeleteFramebuffers(4, fbos);
-    gl->DeleteTextures(5, texs);
+    gl->DeleteTextures(6, texs);
     gl->DeleteRenderbuffers(2, rbs);
     memset(t, 0, sizeof *t);
 }
@@ -230,6 +248,7 @@ static ps_code ensure_target(render_ctx *r, int w, int h, int ow, int oh, ps_err
     t->tex_normal = make_tex(gl, GL_RGBA16F, GL_RGBA, GL_FLOAT, nw, nh, GL_NEAREST);
     t->tex_tangent = make_tex(gl, GL_RGBA16F, GL_RGBA, GL_FLOAT, nw, nh, GL_NEAREST);
     t->tex_position = make_tex(gl, GL_RGBA32F, GL_RGBA, GL_FLOAT, nw, nh, GL_NEAREST);
+    t->tex_uv = make_tex(gl, GL_RG32F, GL_RG, GL_FLOAT, nw, nh, GL_NEAREST);
     gl->GenRenderbuffers(1, &t->rb_depth);
     gl->BindRenderbuffer(GL_RENDERBUFFER, t->rb_depth);
     gl->RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, nw, nh);
@@ -238,9 +257,10 @@ static ps_code ensure_target(render_ctx *r, int w, int h, int ow, int oh, ps_err
     gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, t->tex_normal, 0);
     gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT1, GL_TEXTURE_2D, t->tex_tangent, 0);
     gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT2, GL_TEXTURE_2D, t->tex_position, 0);
+    gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT3, GL_TEXTURE_2D, t->tex_uv, 0);
     gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, t->rb_depth);
-    const GLenum bufs[] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1, GL_COLOR_ATTACHMENT2};
-    gl->DrawBuffers(3, bufs);
+    const GLenum bufs[] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1, GL_COLOR_ATTACHMENT2, GL_COLOR_ATTACHMENT3};
+    gl->DrawBuffers(4, bufs);
     GLenum st1 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
 
     t->tex_kappa = make_tex(gl, GL_R32F, GL_RED, GL_FLOAT, nw, nh, GL_NEAREST);
@@ -276,7 +296,7 @@ static ps_code ensure_target(render_ctx *r, int w, int h, int ow, int oh, ps_err
 static void free_gpu_mesh(GladGLContext *gl, gpu_mesh *g)
 {
     gl->DeleteVertexArrays(1, &g->vao);
-    gl->DeleteBuffers(3, g->vbo);
+    gl->DeleteBuffers(4, g->vbo);
     gl->DeleteBuffers(1, &g->ibo);
     free(g->key);
 }
@@ -287,7 +307,7 @@ static ps_code upload(render_ctx *r, const mesh *m, gpu_mesh *g, ps_error *err)
     memset(g, 0, sizeof *g);
     gl->GenVertexArrays(1, &g->vao);
     gl->BindVertexArray(g->vao);
-    gl->GenBuffers(3, g->vbo);
+    gl->GenBuffers(4, g->vbo);
     size_t nv = m->nvertices;
     gl->BindBuffer(GL_ARRAY_BUFFER, g->vbo[0]);
     gl->BufferData(GL_ARRAY_BUFFER, (GLsizeiptr)(nv * 12), m->positions, GL_STATIC_DRAW);
@@ -307,6 +327,16 @@ static ps_code upload(render_ctx *r, const mesh *m, gpu_mesh *g, ps_error *err)
     } else {
         gl->DisableVertexAttribArray(2);
         gl->VertexAttrib4f(2, 0, 0, 0, 0);
+    }
+    if (m->uvs) {
+        gl->BindBuffer(GL_ARRAY_BUFFER, g->vbo[3]);
+        gl->BufferData(GL_ARRAY_BUFFER, (GLsizeiptr)(nv * 8), m->uvs, GL_STATIC_DRAW);
+        gl->VertexAttribPointer(3, 2, GL_FLOAT, GL_FALSE, 0, NULL);
+        gl->EnableVertexAttribArray(3);
+        g->bytes += nv * 8;
+    } else {
+        gl->DisableVertexAttribArray(3);
+        gl->VertexAttrib2f(3, 0, 0);
     }
     gl->GenBuffers(1, &g->ibo);
     gl->BindBuffer(GL_ELEMENT_ARRAY_BUFFER, g->ibo);
@@ -384,16 +414,101 @@ size_t render_mesh_cache_bytes(const render_ctx *r) { return r->mesh_bytes; }
 
 /* ---- a frame ---- */
 
-/* Packs the enabled layers into the std140 block (64 bytes each) and the ramps. */
-static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *block)
+/* Evaluates what is constant over one frame: facing mappings (the camera's direction
+ * against an object axis) become constants, cutoff is clamped to falloff. */
+static void resolve_frame_constants(style *s, const camera *cam, const float center[3])
+{
+    double vw[3] = {cam->eye[0] - center[0], cam->eye[1] - center[1], cam->eye[2] - center[2]};
+    double l = sqrt(vw[0] * vw[0] + vw[1] * vw[1] + vw[2] * vw[2]);
+    for (int k = 0; k < 3; k++) vw[k] = l > 0 ? vw[k] / l : (k == 2);
+    for (int i = 0; i < s->nlayers; i++) {
+        style_layer *L = &s->layers[i];
+        int changed = 0;
+        for (int p = 0; p < STYLE_P_COUNT; p++) {
+            style_vary *v = &L->vary[p];
+            if (v->kind != STYLE_VARY_MAP || v->map.by != STYLE_BY_FACING) continue;
+            const float *ax = v->map.axis;
+            double c = vw[0] * ax[0] + vw[1] * ax[1] + vw[2] * ax[2];
+            double ang = acos(c < -1 ? -1 : c > 1 ? 1 : c) / DEG2RAD;
+            double w = style_map_weight(&v->map, ang);
+            *style_layer_param(L, (style_param)p) = (float)(v->to[0] + (v->to[1] - v->to[0]) * w);
+            v->kind = STYLE_VARY_NONE;
+            changed = 1;
+        }
+        for (int k = 0; k < L->nstops; k++) {
+            style_color_vary *v = &L->stops[k].vary;
+            if (v->kind != STYLE_VARY_MAP || v->map.by != STYLE_BY_FACING) continue;
+            const float *ax = v->map.axis;
+            double c = vw[0] * ax[0] + vw[1] * ax[1] + vw[2] * ax[2];
+            double w = style_map_weight(&v->map, acos(c < -1 ? -1 : c > 1 ? 1 : c) / DEG2RAD);
+            for (int q = 0; q < 4; q++) L->stops[k].rgba[q] = (float)(v->to[0][q] + (v->to[1][q] - v->to[0][q]) * w);
+            v->kind = STYLE_VARY_NONE;
+        }
+        if (changed && L->cutoff < L->falloff) L->cutoff = L->falloff;
+    }
+}
+
+/* A per-pixel map code for the shader: 1 + by + (ease << 4) + (mask << 8); 0 for none. */
+static int map_code(const style_map *m) { return 1 + (int)m->by + ((int)m->ease << 4) + (m->mask << 8); }
+
+/* Angles go to the shader in radians. */
+static int param_is_angle(int p)
+{
+    return p == STYLE_P_EXTENT || p == STYLE_P_FALLOFF || p == STYLE_P_CUTOFF || p == STYLE_P_ENHANCEMENT;
+}
+
+static void fill_ramp(const style_stop *stops, int n, int alt, float *ramp)
+{
+    float at[STYLE_MAX_STOPS], rgba[STYLE_MAX_STOPS * 4];
+    for (int k = 0; k < n; k++) {
+        at[k] = stops[k].at;
+        const float *c = stops[k].rgba;
+        if (stops[k].vary.kind == STYLE_VARY_MAP) c = stops[k].vary.to[alt];
+        memcpy(rgba + 4 * k, c, 4 * sizeof(float));
+    }
+    for (int x = 0; x < RAMP_WIDTH; x++) {
+        double c[4];
+        shading_ramp_sample(at, rgba, n, x / (double)(RAMP_WIDTH - 1), c);
+        for (int k = 0; k < 4; k++) ramp[4 * x + k] = (float)c[k];
+    }
+}
+
+static void upload_ramp(render_ctx *r, int row, const float *ramp)
+{
+    if (r->ramp_valid[row] && memcmp(ramp, r->ramp_cache[row], sizeof r->ramp_cache[row]) == 0) return;
+    r->gl->TexSubImage3D(GL_TEXTURE_2D_ARRAY, 0, 0, 0, row, RAMP_WIDTH, 1, 1, GL_RGBA, GL_FLOAT, ramp);
+    memcpy(r->ramp_cache[row], ramp, sizeof r->ramp_cache[row]);
+    r->ramp_valid[row] = 1;
+}
+
+/* Turns a world-space light by the common illumination frame (azimuth about Y, then
+ * elevation about X). */
+static void illuminate(const style_illumination *il, const float in[3], float out[3])
+{
+    double a = il->azimuth * DEG2RAD, e = il->elevation * DEG2RAD;
+    double x = cos(a) * in[0] + sin(a) * in[2], z = -sin(a) * in[0] + cos(a) * in[2], y = in[1];
+    out[0] = (float)x;
+    out[1] = (float)(cos(e) * y - sin(e) * z);
+    out[2] = (float)(sin(e) * y + cos(e) * z);
+}
+
+/* Packs the enabled layers into the std140 block (LAYER_FLOATS each) and the ramps.
+ * *iso receives the packed index of the isolines' layer (-1 when it is not drawn),
+ * *need_kappa whether any layer reads the curvature. */
+static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *block, int *iso, int *need_kappa)
 {
     GladGLContext *gl = r->gl;
     int n = 0;
+    *iso = -1;
+    *need_kappa = 0;
     gl->BindTexture(GL_TEXTURE_2D_ARRAY, r->tex_ramps);
     for (int i = 0; i < s->nlayers; i++) {
         const style_layer *L = &s->layers[i];
-        if (!L->enabled || L->opacity <= 0) continue;
-        float *b = block + 16 * n;
+        int opacity_varies = L->vary[STYLE_P_OPACITY].kind == STYLE_VARY_MAP;
+        if (!L->enabled || (L->opacity <= 0 && !opacity_varies)) continue;
+        if (i == s->isolines.layer) *iso = n;
+        float *b = block + LAYER_FLOATS * n;
+        memset(b, 0, LAYER_FLOATS * sizeof *b);
         shading_profile prof = shading_profile_make(L->falloff * DEG2RAD, L->cutoff * DEG2RAD);
         b[0] = L->specularity;
         b[1] = (float)(L->extent * DEG2RAD);
@@ -404,39 +519,86 @@ static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *
         b[6] = L->transition;
         b[7] = L->opacity;
         const style_light *lt = &s->lights[L->light];
-        float v[3];
-        if (lt->type == STYLE_LIGHT_POINT) {
-            if (lt->space == STYLE_SPACE_WORLD) camera_transform_point(cam->view, lt->vec, v);
-            else memcpy(v, lt->vec, sizeof v);
+        float w[3], v[3];
+        memcpy(w, lt->vec, sizeof w);
+        if (lt->space == STYLE_SPACE_WORLD) {
+            illuminate(&s->illumination, lt->vec, w);
+            if (lt->type == STYLE_LIGHT_POINT) camera_transform_point(cam->view, w, v);
+            else camera_transform_dir(cam->view, w, v);
         } else {
-            if (lt->space == STYLE_SPACE_WORLD) camera_transform_dir(cam->view, lt->vec, v);
-            else memcpy(v, lt->vec, sizeof v);
+            memcpy(v, w, sizeof v);
         }
         b[8] = v[0], b[9] = v[1], b[10] = v[2];
         b[11] = lt->type == STYLE_LIGHT_POINT ? 1.0f : 0.0f;
         int flags[4] = {prof.step ? 1 : 0, (int)L->blend, L->tangents == STYLE_TANGENTS_MERIDIAN ? 1 : 0,
                         L->geometric_term ? 1 : 0};
         memcpy(b + 12, flags, sizeof flags);
+        b[16] = (float)(L->falloff * DEG2RAD);
+        b[17] = (float)(L->cutoff * DEG2RAD);
+        int codes[8] = {0};
+        int any_map = 0;
+        for (int p = 0; p < STYLE_P_COUNT; p++) {
+            const style_vary *vr = &L->vary[p];
+            if (vr->kind != STYLE_VARY_MAP) continue;
+            codes[p] = map_code(&vr->map);
+            any_map = 1;
+            float k = param_is_angle(p) ? (float)DEG2RAD : 1.0f;
+            float *rg = b + 28 + 4 * p;
+            rg[0] = vr->map.from[0], rg[1] = vr->map.from[1], rg[2] = vr->to[0] * k, rg[3] = vr->to[1] * k;
+        }
+        memcpy(b + 20, codes, sizeof codes);
+        b[19] = (float)any_map;
+        *need_kappa |= b[5] != 0 || L->vary[STYLE_P_ENHANCEMENT].kind == STYLE_VARY_MAP || L->nconcave > 0;
 
         float ramp[RAMP_WIDTH * 4];
-        float at[STYLE_MAX_STOPS], rgba[STYLE_MAX_STOPS * 4];
-        for (int k = 0; k < L->nstops; k++) {
-            at[k] = L->stops[k].at;
-            memcpy(rgba + 4 * k, L->stops[k].rgba, 4 * sizeof(float));
-        }
-        for (int x = 0; x < RAMP_WIDTH; x++) {
-            double c[4];
-            shading_ramp_sample(at, rgba, L->nstops, x / (double)(RAMP_WIDTH - 1), c);
-            for (int k = 0; k < 4; k++) ramp[4 * x + k] = (float)c[k];
-        }
-        if (!r->ramp_valid[n] || memcmp(ramp, r->ramp_cache[n], sizeof ramp) != 0) {
-            gl->TexSubImage3D(GL_TEXTURE_2D_ARRAY, 0, 0, 0, n, RAMP_WIDTH, 1, 1, GL_RGBA, GL_FLOAT, ramp);
-            memcpy(r->ramp_cache[n], ramp, sizeof ramp);
-            r->ramp_valid[n] = 1;
+        fill_ramp(L->stops, L->nstops, 0, ramp);
+        upload_ramp(r, 2 * n, ramp);
+        const style_color_vary *cm = NULL;
+        for (int k = 0; k < L->nstops && !cm; k++)
+            if (L->stops[k].vary.kind == STYLE_VARY_MAP) cm = &L->stops[k].vary;
+        if (L->nconcave > 0) {
+            b[18] = 2;
+            fill_ramp(L->concave, L->nconcave, 0, ramp);
+            upload_ramp(r, 2 * n + 1, ramp);
+        } else if (cm) {
+            b[18] = 1;
+            int cc[4] = {map_code(&cm->map), 0, 0, 0};
+            memcpy(b + 60, cc, sizeof cc);
+            b[64] = cm->map.from[0], b[65] = cm->map.from[1];
+            fill_ramp(L->stops, L->nstops, 1, ramp);
+            upload_ramp(r, 2 * n + 1, ramp);
         }
         n++;
     }
     return n;
+}
+
+/* Uploads the frame's mask images (cached by key per slot). */
+static void bind_masks(render_ctx *r, const render_options *opts)
+{
+    GladGLContext *gl = r->gl;
+    for (int k = 0; k < STYLE_MAX_MASKS; k++) {
+        const render_mask *m = opts && k < opts->nmasks ? &opts->masks[k] : NULL;
+        if (!r->tex_mask[k]) {
+            gl->GenTextures(1, &r->tex_mask[k]);
+            gl->BindTexture(GL_TEXTURE_2D, r->tex_mask[k]);
+            gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+            gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+            gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_REPEAT);
+            gl->TexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_REPEAT);
+            const uint8_t zero[4] = {0, 0, 0, 255};
+            gl->TexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, 1, 1, 0, GL_RGBA, GL_UNSIGNED_BYTE, zero);
+        }
+        gl->ActiveTexture(GL_TEXTURE0 + 5 + (GLenum)k);
+        gl->BindTexture(GL_TEXTURE_2D, r->tex_mask[k]);
+        gl->Uniform1i(r->loc.s_mask[k], 5 + k);
+        if (!m || !m->rgba) continue;
+        if (r->mask_key[k] && m->key && !strcmp(r->mask_key[k], m->key)) continue;
+        gl->PixelStorei(GL_UNPACK_ALIGNMENT, 1);
+        gl->TexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, m->w, m->h, 0, GL_RGBA, GL_UNSIGNED_BYTE, m->rgba);
+        free(r->mask_key[k]);
+        r->mask_key[k] = m->key ? strdup(m->key) : NULL;
+    }
 }
 
 static void bind_tex(GladGLContext *gl, int unit, GLenum target_, GLuint tex, GLint loc)
@@ -446,8 +608,9 @@ static void bind_tex(GladGLContext *gl, int unit, GLenum target_, GLuint tex, GL
     gl->Uniform1i(loc, unit);
 }
 
-ps_code render_frame(render_ctx *r, const style *s, const mesh *m, const char *mesh_key,
-                     const render_options *opts, uint8_t **out, render_timing *timing, ps_error *err)
+/* The frame itself, on a working copy s that it may change (frame constants). */
+static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_key, const render_options *opts,
+                     uint8_t **out, render_timing *timing, ps_error *err)
 {
     GladGLContext *gl = r->gl;
     render_timing tm = {0};
@@ -486,6 +649,7 @@ ps_code render_frame(render_ctx *r, const style *s, const mesh *m, const char *m
     };
     camera cam;
     camera_make(&cd, &cam);
+    resolve_frame_constants(s, &cam, m->center);
 
     gl->Viewport(0, 0, w, h);
     gl->Disable(GL_BLEND);
@@ -522,10 +686,9 @@ ps_code render_frame(render_ctx *r, const style *s, const mesh *m, const char *m
         gl->BindVertexArray(r->empty_vao);
 
         /* 2. curvature (skipped when no layer uses it) */
-        float block[STYLE_MAX_LAYERS * 16];
-        int nl = pack_layers(r, s, &cam, block);
-        int need_kappa = 0;
-        for (int i = 0; i < nl; i++) need_kappa |= block[16 * i + 5] != 0;
+        float block[STYLE_MAX_LAYERS * LAYER_FLOATS];
+        int iso = -1, need_kappa = 0;
+        int nl = pack_layers(r, s, &cam, block, &iso, &need_kappa);
         gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_k);
         if (need_kappa) {
             gl->UseProgram(r->prog_curv);
@@ -545,7 +708,7 @@ ps_code render_frame(render_ctx *r, const style *s, const mesh *m, const char *m
 
         /* 3. shading */
         gl->BindBuffer(GL_UNIFORM_BUFFER, r->ubo_layers);
-        if (nl) gl->BufferSubData(GL_UNIFORM_BUFFER, 0, nl * 64, block);
+        if (nl) gl->BufferSubData(GL_UNIFORM_BUFFER, 0, (GLsizeiptr)nl * LAYER_FLOATS * 4, block);
         gl->BindBufferBase(GL_UNIFORM_BUFFER, 0, r->ubo_layers);
         gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_c);
         gl->UseProgram(r->prog_shade);
@@ -563,6 +726,24 @@ ps_code render_frame(render_ctx *r, const style *s, const mesh *m, const char *m
         bind_tex(gl, 2, GL_TEXTURE_2D, r->t.tex_position, r->loc.s_position);
         bind_tex(gl, 3, GL_TEXTURE_2D, r->t.tex_kappa, r->loc.s_kappa);
         bind_tex(gl, 4, GL_TEXTURE_2D_ARRAY, r->tex_ramps, r->loc.s_ramps);
+        bind_tex(gl, 9, GL_TEXTURE_2D, r->t.tex_uv, r->loc.s_uv);
+        bind_masks(r, opts);
+        float inv_view[16];
+        /* the view is rigid: its inverse is the transposed rotation and the eye */
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++) inv_view[i * 4 + j] = cam.view[j * 4 + i];
+        inv_view[3] = inv_view[7] = inv_view[11] = 0;
+        inv_view[12] = cam.eye[0], inv_view[13] = cam.eye[1], inv_view[14] = cam.eye[2], inv_view[15] = 1;
+        gl->UniformMatrix4fv(r->loc.s_inv_view, 1, GL_FALSE, inv_view);
+        float dx = cam.eye[0] - m->center[0], dy = cam.eye[1] - m->center[1], dz = cam.eye[2] - m->center[2];
+        float dist = sqrtf(dx * dx + dy * dy + dz * dz);
+        gl->Uniform2f(r->loc.s_depth, dist - m->radius, 2 * m->radius);
+        float hspan = m->bounds_max[1] - m->bounds_min[1];
+        gl->Uniform2f(r->loc.s_height, m->bounds_min[1], hspan > 0 ? hspan : 1);
+        gl->Uniform1i(r->loc.s_iso, iso);
+        gl->Uniform1i(r->loc.s_iso_count, s->isolines.count > 0 ? s->isolines.count : 8);
+        gl->Uniform4fv(r->loc.s_iso_color, 1, s->isolines.rgba);
+        gl->Uniform1f(r->loc.s_iso_width, s->isolines.width * (float)aa);
         gl->DrawArrays(GL_TRIANGLES, 0, 3);
         if (timing) gl->Finish();
         tm.shading_ms = now_ms() - t3;
@@ -599,6 +780,20 @@ ps_code render_frame(render_ctx *r, const style *s, const mesh *m, const char *m
     return PS_OK;
 }
 
+ps_code render_frame(render_ctx *r, const style *s_in, const mesh *m, const char *mesh_key,
+                     const render_options *opts, uint8_t **out, render_timing *timing, ps_error *err)
+{
+    /* A working copy: keyframes at s->time and facing mappings become constants. The
+     * style is large (variations), so it lives on the heap, not the caller's stack. */
+    style *s = malloc(sizeof *s);
+    if (!s) return ps_error_set(err, PS_ERR_NOMEM, NULL, "out of memory");
+    *s = *s_in;
+    style_apply_time(s);
+    ps_code rc = frame(r, s, m, mesh_key, opts, out, timing, err);
+    free(s);
+    return rc;
+}
+
 void render_destroy(render_ctx *r)
 {
     if (!r) return;
@@ -612,5 +807,9 @@ void render_destroy(render_ctx *r)
     if (r->ubo_layers) gl->DeleteBuffers(1, &r->ubo_layers);
     if (r->tex_ramps) gl->DeleteTextures(1, &r->tex_ramps);
     if (r->empty_vao) gl->DeleteVertexArrays(1, &r->empty_vao);
+    for (int k = 0; k < STYLE_MAX_MASKS; k++) {
+        if (r->tex_mask[k]) gl->DeleteTextures(1, &r->tex_mask[k]);
+        free(r->mask_key[k]);
+    }
     free(r);
 }

@@ -10,7 +10,8 @@
  *   3. shading pass: one full-screen draw evaluating every enabled layer per pixel
  *      (u, I(u), K(u), anisotropy, tau~) and compositing them over the background;
  *   4. resolve (box filter over the antialias samples, un-premultiply) and readback.
- * beta and gamma come from the CPU (shading.h).
+ * beta and gamma come from the CPU (shading.h). Keyframes are evaluated at s->time and
+ * facing mappings per frame on the CPU; depth, height and mask mappings per pixel.
  *
  * Does: GL work of one frame. Does NOT: parse JSON, resolve mesh names, encode images,
  * create contexts (see gl_backend.h), or lock: one thread uses a render_ctx at a time,
@@ -39,9 +40,19 @@ typedef struct render_timing {
     int mesh_cache_hit;        /* 1 when the mesh was already resident */
 } render_timing;
 
+/* A decoded mask image (greyscale in the red channel), borrowed for one frame. */
+typedef struct render_mask {
+    const uint8_t *rgba;       /* w*h RGBA8, top row first */
+    int w, h;
+    const char *key;           /* identifies the pixels for the context's texture cache */
+} render_mask;
+
 typedef struct render_options {
     int floor;                 /* 1: draw the mesh with a flat one-colour shader instead of
                                   the style's layers (the benchmark's floor) */
+    const render_mask *masks;  /* masks[i] is the image s->masks[i] names; the caller reads
+                                  the files. Missing ones (nmasks < s->nmasks) sample 0. */
+    int nmasks;
 } render_options;
 
 /* Creates the per-context resources on gl (which must be current on this thread):

@@ -531,6 +531,10 @@ void style_defaults(style *s)
     s->nlayers = 1;
     layer_defaults(&s->layers[0], 0);
     snprintf(s->layers[0].name, sizeof s->layers[0].name, "%s", "diffuse");
+    s->isolines.layer = -1;
+    s->isolines.count = 8;
+    s->isolines.rgba[3] = 1.0f;
+    s->isolines.width = 1.0f;
 }
 
 /* ------------------------------------------------------------------------------------
@@ -724,7 +728,216 @@ static ps_code parse_light_ref(sp_ctx *c, json_t *layer, const style *s, int *ou
     return PS_OK;
 }
 
-static ps_code parse_ramp(sp_ctx *c, json_t *arr, style_layer *l)
+/* ------------------------------------------------------------------------------------
+ * Variations: keyframes over `time`, or a mapping from a scene quantity (style.h).
+ */
+static const char *const interp_names[] = {"linear", "step", "smooth", NULL};
+static const char *const by_names[] = {"depth", "facing", "height", "mask", NULL};
+static const char *const ease_names[] = {"linear", "smooth", "in", "out", NULL};
+
+/* A mask image name: a plain file name (as a library mesh) or sha256:<hex>. */
+static bool image_name_ok(const char *name, size_t n)
+{
+    if (n == 0 || n >= STYLE_MAX_IMAGE_NAME || name[0] == '.') return false;
+    for (size_t i = 0; i < n; i++) {
+        unsigned char ch = (unsigned char)name[i];
+        if (ch == '/' || ch == '\\' || ch < 0x20 || ch == 0x7f) return false;
+    }
+    return true;
+}
+
+/* The mapping fields shared by numeric and colour variations: by, from, ease, axis, image. */
+static ps_code parse_map(sp_ctx *c, json_t *v, style *s, style_map *m)
+{
+    ps_code rc;
+    char got[64];
+    int e = 0;
+    json_t *by = json_object_get(v, "by");
+    if ((rc = enum_field(c, v, "by", by_names, &e))) return rc;
+    (void)by;
+    m->by = (style_by)e;
+    static const float default_from[4][2] = {{0, 1}, {0, 180}, {0, 1}, {0, 1}};
+    m->from[0] = default_from[m->by][0];
+    m->from[1] = default_from[m->by][1];
+    m->axis[0] = 0, m->axis[1] = 0, m->axis[2] = 1;
+    json_t *from = json_object_get(v, "from");
+    if (from) {
+        size_t old = path_key(c, "from");
+        if (!json_is_array(from) || json_array_size(from) != 2)
+            return fail(c, PS_ERR_INVALID, "must be an array of 2 numbers [a, b], got %s", describe(from, got, sizeof got));
+        for (size_t i = 0; i < 2; i++) {
+            size_t o2 = path_index(c, i);
+            if ((rc = real_value(c, json_array_get(from, i), -1e6, 1e6, 0, &m->from[i]))) return rc;
+            path_pop(c, o2);
+        }
+        if (m->from[0] == m->from[1]) return fail(c, PS_ERR_INVALID, "must have two different bounds, got [%g, %g]",
+                                                  (double)m->from[0], (double)m->from[1]);
+        path_pop(c, old);
+    }
+    e = 0;
+    if ((rc = enum_field(c, v, "ease", ease_names, &e))) return rc;
+    m->ease = (style_ease)e;
+    json_t *axis = json_object_get(v, "axis");
+    if (axis) {
+        size_t old = path_key(c, "axis");
+        if (m->by != STYLE_BY_FACING) return fail(c, PS_ERR_INVALID, "is only for \"by\": \"facing\"");
+        double a[3];
+        if ((rc = vec3_value(c, axis, a))) return rc;
+        double l = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+        if (!(l > 0)) return fail(c, PS_ERR_INVALID, "must not be the zero vector");
+        for (int k = 0; k < 3; k++) m->axis[k] = (float)(a[k] / l);
+        path_pop(c, old);
+    }
+    json_t *image = json_object_get(v, "image");
+    m->mask = 0;
+    if (m->by == STYLE_BY_MASK) {
+        size_t old = path_key(c, "image");
+        if (!image) return fail(c, PS_ERR_INVALID, "is required for \"by\": \"mask\" (a greyscale image file name)");
+        if (!json_is_string(image) || !image_name_ok(json_string_value(image), json_string_length(image)))
+            return fail(c, PS_ERR_INVALID, "must be an image file name without a path (or sha256:<hex>), got %s",
+                        describe_str(image, got, sizeof got));
+        int k;
+        for (k = 0; k < s->nmasks; k++)
+            if (!strcmp(s->masks[k], json_string_value(image))) break;
+        if (k == s->nmasks) {
+            if (s->nmasks == STYLE_MAX_MASKS)
+                return fail(c, PS_ERR_TOO_LARGE, "a style may name at most %d mask images", STYLE_MAX_MASKS);
+            snprintf(s->masks[s->nmasks++], STYLE_MAX_IMAGE_NAME, "%s", json_string_value(image));
+        }
+        m->mask = k;
+        path_pop(c, old);
+    } else if (image) {
+        path_key(c, "image");
+        return fail(c, PS_ERR_INVALID, "is only for \"by\": \"mask\"");
+    }
+    return PS_OK;
+}
+
+/* A value of a variable field: a plain value (number or colour, read by read_one), or a
+ * {"keys": ...} / {"by": ...} object. read_one(c, json, dst) validates one value into dst. */
+typedef ps_code (*read_value_fn)(sp_ctx *c, json_t *v, void *ctx, float *dst);
+
+typedef struct vary_out {
+    style_vary_kind *kind;
+    style_interp *interp;
+    int *nkeys;
+    int max_keys;
+    float *key_times;  int key_time_stride;  /* floats between consecutive times */
+    float *key_values; int key_value_stride; /* floats between consecutive values */
+    style_map *map;
+    float *to; int to_stride;
+} vary_out;
+
+static ps_code parse_vary(sp_ctx *c, json_t *v, style *s, read_value_fn read, void *rctx, const vary_out *o)
+{
+    static const char *const key_fields[] = {"keys", "interp", NULL};
+    static const char *const map_fields[] = {"by", "from", "to", "ease", "axis", "image", NULL};
+    ps_code rc;
+    char got[64];
+    json_t *keys = json_object_get(v, "keys");
+    json_t *by = json_object_get(v, "by");
+    if (keys && by) return fail(c, PS_ERR_INVALID, "must give either \"keys\" or \"by\", not both");
+    if (!keys && !by)
+        return fail(c, PS_ERR_INVALID, "must be a value, {\"keys\": [[t, v], ...]} or {\"by\": ..., \"to\": [v0, v1]}");
+    if (keys) {
+        if ((rc = check_fields(c, v, key_fields))) return rc;
+        int e = 0;
+        if ((rc = enum_field(c, v, "interp", interp_names, &e))) return rc;
+        *o->interp = (style_interp)e;
+        size_t old = path_key(c, "keys");
+        if (!json_is_array(keys) || json_array_size(keys) == 0)
+            return fail(c, PS_ERR_INVALID, "must be a non-empty array of [time, value] pairs, got %s",
+                        describe(keys, got, sizeof got));
+        size_t n = json_array_size(keys);
+        if (n > (size_t)o->max_keys)
+            return fail(c, PS_ERR_TOO_LARGE, "must have at most %d keys, got %zu", o->max_keys, n);
+        for (size_t i = 0; i < n; i++) {
+            json_t *k = json_array_get(keys, i);
+            size_t oi = path_index(c, i);
+            if (!json_is_array(k) || json_array_size(k) != 2)
+                return fail(c, PS_ERR_INVALID, "must be a [time, value] pair, got %s", describe(k, got, sizeof got));
+            size_t ot = path_index(c, 0);
+            float *t = o->key_times + i * (size_t)o->key_time_stride;
+            if ((rc = real_value(c, json_array_get(k, 0), -1e6, 1e6, 0, t))) return rc;
+            if (i > 0 && !(*t > *(t - o->key_time_stride)))
+                return fail(c, PS_ERR_INVALID, "must be greater than the previous key's time (%g), got %g",
+                            (double)*(t - o->key_time_stride), (double)*t);
+            path_pop(c, ot);
+            ot = path_index(c, 1);
+            if ((rc = read(c, json_array_get(k, 1), rctx, o->key_values + i * (size_t)o->key_value_stride))) return rc;
+            path_pop(c, ot);
+            path_pop(c, oi);
+        }
+        *o->nkeys = (int)n;
+        *o->kind = STYLE_VARY_KEYS;
+        path_pop(c, old);
+        return PS_OK;
+    }
+    if ((rc = check_fields(c, v, map_fields))) return rc;
+    if ((rc = parse_map(c, v, s, o->map))) return rc;
+    json_t *to = json_object_get(v, "to");
+    size_t old = path_key(c, "to");
+    if (!to) return fail(c, PS_ERR_INVALID, "is required: the values [v0, v1] at the two ends of \"from\"");
+    if (!json_is_array(to) || json_array_size(to) != 2)
+        return fail(c, PS_ERR_INVALID, "must be an array of 2 values [v0, v1], got %s", describe(to, got, sizeof got));
+    for (size_t i = 0; i < 2; i++) {
+        size_t oi = path_index(c, i);
+        if ((rc = read(c, json_array_get(to, i), rctx, o->to + i * (size_t)o->to_stride))) return rc;
+        path_pop(c, oi);
+    }
+    path_pop(c, old);
+    *o->kind = STYLE_VARY_MAP;
+    return PS_OK;
+}
+
+typedef struct real_range { double lo, hi; int open; } real_range;
+
+static ps_code read_real(sp_ctx *c, json_t *v, void *ctx, float *dst)
+{
+    const real_range *r = ctx;
+    return real_value(c, v, r->lo, r->hi, r->open, dst);
+}
+
+static ps_code read_color(sp_ctx *c, json_t *v, void *ctx, float *dst)
+{
+    (void)ctx;
+    return color_value(c, v, dst);
+}
+
+/* A numeric layer field that may vary. Absent: the default stays. */
+static ps_code param_field(sp_ctx *c, json_t *obj, const char *key, style *s, double lo, double hi, int open,
+                           float *out, style_vary *vary)
+{
+    json_t *v = json_object_get(obj, key);
+    if (!v) return PS_OK;
+    size_t old = path_key(c, key);
+    ps_code rc;
+    if (json_is_object(v)) {
+        real_range r = {lo, hi, open};
+        vary_out o = {&vary->kind, &vary->interp, &vary->nkeys, STYLE_MAX_KEYS, &vary->keys[0][0], 2,
+                      &vary->keys[0][1], 2, &vary->map, vary->to, 1};
+        if ((rc = parse_vary(c, v, s, read_real, &r, &o))) return rc;
+        *out = vary->kind == STYLE_VARY_KEYS ? style_keys_eval(vary, s->time) : vary->to[0];
+    } else if ((rc = real_value(c, v, lo, hi, open, out))) {
+        return rc;
+    }
+    path_pop(c, old);
+    return PS_OK;
+}
+
+/* A colour that may vary (a layer's color, a stop's color). v is the value itself. */
+static ps_code color_any(sp_ctx *c, json_t *v, style *s, float rgba[4], style_color_vary *vary)
+{
+    if (!json_is_object(v)) return color_value(c, v, rgba);
+    vary_out o = {&vary->kind, &vary->interp, &vary->nkeys, STYLE_MAX_COLOR_KEYS, vary->t, 1,
+                  &vary->rgba[0][0], 4, &vary->map, &vary->to[0][0], 4};
+    ps_code rc = parse_vary(c, v, s, read_color, NULL, &o);
+    if (rc) return rc;
+    memcpy(rgba, vary->kind == STYLE_VARY_KEYS ? vary->rgba[0] : vary->to[0], 4 * sizeof(float));
+    return PS_OK;
+}
+
+static ps_code parse_ramp(sp_ctx *c, json_t *arr, style *s, style_stop *stops, int *nstops, bool allow_vary)
 {
     static const char *const known[] = {"at", "color", NULL};
     char got[40];
@@ -738,7 +951,7 @@ static ps_code parse_ramp(sp_ctx *c, json_t *arr, style_layer *l)
         return fail(c, PS_ERR_TOO_LARGE, "must have at most %d stops, got %zu", c->max_stops, n);
     for (size_t i = 0; i < n; i++) {
         json_t *stop = json_array_get(arr, i);
-        style_stop *st = &l->stops[i];
+        style_stop *st = &stops[i];
         size_t at_i = path_index(c, i);
         if ((rc = object_check(c, stop, "a stop object {\"at\", \"color\"}"))) return rc;
         if ((rc = check_fields(c, stop, known))) return rc;
@@ -747,27 +960,30 @@ static ps_code parse_ramp(sp_ctx *c, json_t *arr, style_layer *l)
         size_t old = path_key(c, "at");
         if (!at) return fail(c, PS_ERR_INVALID, "is required");
         if ((rc = real_value(c, at, 0, 1, 0, &st->at))) return rc;
-        if (i > 0 && st->at < l->stops[i - 1].at) {
+        if (i > 0 && st->at < stops[i - 1].at) {
             char prev[32];
             return fail(c, PS_ERR_INVALID, "must be >= the previous stop's at (%s), got %s",
-                        fmt_double(l->stops[i - 1].at, prev, sizeof prev), describe(at, got, sizeof got));
+                        fmt_double(stops[i - 1].at, prev, sizeof prev), describe(at, got, sizeof got));
         }
         path_pop(c, old);
         old = path_key(c, "color");
         if (!col) return fail(c, PS_ERR_INVALID, "is required");
-        if ((rc = color_value(c, col, st->rgba))) return rc;
+        if (!allow_vary && json_is_object(col))
+            return fail(c, PS_ERR_INVALID, "must be a colour: the concave ramp's stops cannot vary");
+        if ((rc = color_any(c, col, s, st->rgba, &st->vary))) return rc;
         path_pop(c, old);
         path_pop(c, at_i);
     }
-    l->nstops = (int)n;
+    *nstops = (int)n;
     return PS_OK;
 }
 
-static ps_code parse_layer(sp_ctx *c, json_t *v, const style *s, style_layer *l)
+static ps_code parse_layer(sp_ctx *c, json_t *v, style *s, style_layer *l)
 {
     static const char *const known[] = {"name", "enabled", "light", "specularity", "extent", "falloff",
                                         "cutoff", "anisotropy", "tangents", "enhancement", "transition",
-                                        "geometric_term", "color", "ramp", "blend", "opacity", NULL};
+                                        "geometric_term", "color", "ramp", "ramp_concave", "blend", "opacity",
+                                        NULL};
     ps_code rc;
     char got[40];
     int e;
@@ -786,23 +1002,24 @@ static ps_code parse_layer(sp_ctx *c, json_t *v, const style *s, style_layer *l)
     }
     if ((rc = bool_field(c, v, "enabled", &l->enabled))) return rc;
     if ((rc = parse_light_ref(c, v, s, &l->light))) return rc;
-    if ((rc = real_field(c, v, "specularity", 0, 1, 0, &l->specularity))) return rc;
-    if ((rc = real_field(c, v, "extent", -180, 180, 0, &l->extent))) return rc;
-    if ((rc = real_field(c, v, "falloff", 0, 180, 0, &l->falloff))) return rc;
-    if ((rc = real_field(c, v, "cutoff", 0, 180, 0, &l->cutoff))) return rc;
-    if (l->cutoff < l->falloff) {
+    if ((rc = param_field(c, v, "specularity", s, 0, 1, 0, &l->specularity, &l->vary[STYLE_P_SPECULARITY]))) return rc;
+    if ((rc = param_field(c, v, "extent", s, -180, 180, 0, &l->extent, &l->vary[STYLE_P_EXTENT]))) return rc;
+    if ((rc = param_field(c, v, "falloff", s, 0, 180, 0, &l->falloff, &l->vary[STYLE_P_FALLOFF]))) return rc;
+    if ((rc = param_field(c, v, "cutoff", s, 0, 180, 0, &l->cutoff, &l->vary[STYLE_P_CUTOFF]))) return rc;
+    if (l->cutoff < l->falloff && l->vary[STYLE_P_FALLOFF].kind == STYLE_VARY_NONE &&
+        l->vary[STYLE_P_CUTOFF].kind == STYLE_VARY_NONE) {
         char f[32], cut[32];
         path_key(c, "cutoff");
         return fail(c, PS_ERR_INVALID, "must be >= falloff (%s), got %s%s", fmt_double(l->falloff, f, sizeof f),
                     fmt_double(l->cutoff, cut, sizeof cut),
                     json_object_get(v, "cutoff") ? "" : " (the default: give cutoff too)");
     }
-    if ((rc = real_field(c, v, "anisotropy", -1, 1, OPEN_LO | OPEN_HI, &l->anisotropy))) return rc;
+    if ((rc = param_field(c, v, "anisotropy", s, -1, 1, OPEN_LO | OPEN_HI, &l->anisotropy, &l->vary[STYLE_P_ANISOTROPY]))) return rc;
     e = (int)l->tangents;
     if ((rc = enum_field(c, v, "tangents", tangents_names, &e))) return rc;
     l->tangents = (style_tangents)e;
-    if ((rc = real_field(c, v, "enhancement", -180, 180, 0, &l->enhancement))) return rc;
-    if ((rc = real_field(c, v, "transition", 0, 1000, 0, &l->transition))) return rc;
+    if ((rc = param_field(c, v, "enhancement", s, -180, 180, 0, &l->enhancement, &l->vary[STYLE_P_ENHANCEMENT]))) return rc;
+    if ((rc = param_field(c, v, "transition", s, 0, 1000, 0, &l->transition, &l->vary[STYLE_P_TRANSITION]))) return rc;
     if ((rc = bool_field(c, v, "geometric_term", &l->geometric_term))) return rc;
 
     json_t *color = json_object_get(v, "color");
@@ -814,17 +1031,43 @@ static ps_code parse_layer(sp_ctx *c, json_t *v, const style *s, style_layer *l)
     if (color) {
         l->nstops = 1;
         l->stops[0].at = 0.0f;
-        if ((rc = color_field(c, v, "color", l->stops[0].rgba))) return rc;
+        size_t old = path_key(c, "color");
+        if ((rc = color_any(c, color, s, l->stops[0].rgba, &l->stops[0].vary))) return rc;
+        path_pop(c, old);
     } else if (ramp) {
         size_t old = path_key(c, "ramp");
-        if ((rc = parse_ramp(c, ramp, l))) return rc;
+        if ((rc = parse_ramp(c, ramp, s, l->stops, &l->nstops, true))) return rc;
+        path_pop(c, old);
+    }
+    /* Per-pixel colour mappings share one weight per layer (the shader blends two ramps):
+     * they must agree on by, from, ease, axis and image. */
+    const style_map *first = NULL;
+    for (int k = 0; k < l->nstops; k++) {
+        const style_color_vary *cv = &l->stops[k].vary;
+        if (cv->kind != STYLE_VARY_MAP) continue;
+        if (!first) {
+            first = &cv->map;
+        } else if (memcmp(first, &cv->map, sizeof *first) != 0) {
+            path_key(c, "ramp");
+            path_index(c, (size_t)k);
+            path_key(c, "color");
+            return fail(c, PS_ERR_INVALID, "must use the same \"by\", \"from\", \"ease\" (and axis or image) as "
+                                           "the layer's other mapped stop colours");
+        }
+    }
+    json_t *concave = json_object_get(v, "ramp_concave");
+    if (concave) {
+        size_t old = path_key(c, "ramp_concave");
+        if (first && first->by != STYLE_BY_FACING)
+            return fail(c, PS_ERR_INVALID, "cannot be combined with per-pixel colour mappings in one layer");
+        if ((rc = parse_ramp(c, concave, s, l->concave, &l->nconcave, false))) return rc;
         path_pop(c, old);
     }
 
     e = (int)l->blend;
     if ((rc = enum_field(c, v, "blend", blend_names, &e))) return rc;
     l->blend = (style_blend)e;
-    if ((rc = real_field(c, v, "opacity", 0, 1, 0, &l->opacity))) return rc;
+    if ((rc = param_field(c, v, "opacity", s, 0, 1, 0, &l->opacity, &l->vary[STYLE_P_OPACITY]))) return rc;
     return PS_OK;
 }
 
@@ -862,7 +1105,8 @@ static ps_code parse_layers(sp_ctx *c, json_t *root, style *s)
 static ps_code parse_root(sp_ctx *c, json_t *root, style *s)
 {
     static const char *const known[] = {"mesh", "width", "height", "background", "antialias", "camera",
-                                        "curvature", "lights", "layers", NULL};
+                                        "curvature", "lights", "layers", "time", "illumination", "isolines",
+                                        NULL};
     ps_code rc;
     char got[40];
     if (!json_is_object(root))
@@ -903,8 +1147,43 @@ static ps_code parse_root(sp_ctx *c, json_t *root, style *s)
         if ((rc = parse_curvature(c, v, &s->curvature))) return rc;
         path_pop(c, old);
     }
+    if ((rc = real_field(c, root, "time", -1e6, 1e6, 0, &s->time))) return rc;
+    if ((v = json_object_get(root, "illumination"))) {
+        static const char *const fields[] = {"azimuth", "elevation", NULL};
+        size_t old = path_key(c, "illumination");
+        if ((rc = object_check(c, v, "an object {\"azimuth\", \"elevation\"}"))) return rc;
+        if ((rc = check_fields(c, v, fields))) return rc;
+        if ((rc = param_field(c, v, "azimuth", s, -360, 360, 0, &s->illumination.azimuth, &s->illumination.vary[0])))
+            return rc;
+        if ((rc = param_field(c, v, "elevation", s, -90, 90, 0, &s->illumination.elevation,
+                              &s->illumination.vary[1])))
+            return rc;
+        if (s->illumination.vary[0].kind == STYLE_VARY_MAP || s->illumination.vary[1].kind == STYLE_VARY_MAP) {
+            path_key(c, s->illumination.vary[0].kind == STYLE_VARY_MAP ? "azimuth" : "elevation");
+            return fail(c, PS_ERR_INVALID, "may be keyframed but not mapped (the frame is one per image)");
+        }
+        path_pop(c, old);
+    }
     if ((rc = parse_lights(c, root, s))) return rc;
-    return parse_layers(c, root, s);
+    if ((rc = parse_layers(c, root, s))) return rc;
+    if ((v = json_object_get(root, "isolines"))) {
+        static const char *const fields[] = {"layer", "count", "color", "width", NULL};
+        size_t old = path_key(c, "isolines");
+        if ((rc = object_check(c, v, "an object {\"layer\", \"count\", \"color\", \"width\"}"))) return rc;
+        if ((rc = check_fields(c, v, fields))) return rc;
+        s->isolines.layer = 0;
+        if ((rc = int_field(c, v, "layer", 0, STYLE_MAX_LAYERS - 1, &s->isolines.layer))) return rc;
+        if (s->isolines.layer >= s->nlayers) {
+            path_key(c, "layer");
+            return fail(c, PS_ERR_INVALID, "must be the index of a layer (0..%d), got %d", s->nlayers - 1,
+                        s->isolines.layer);
+        }
+        if ((rc = int_field(c, v, "count", 1, 64, &s->isolines.count))) return rc;
+        if ((rc = color_field(c, v, "color", s->isolines.rgba))) return rc;
+        if ((rc = real_field(c, v, "width", 0.25, 16, 0, &s->isolines.width))) return rc;
+        path_pop(c, old);
+    }
+    return PS_OK;
 }
 
 /* A limit: zero or negative means the hard cap, and no limit may exceed the hard cap
@@ -956,6 +1235,7 @@ ps_code style_parse(const char *json, size_t len, const style_limits *limits, st
     style_defaults(out);
     ps_code rc = parse_root(&c, root, out);
     json_decref(root);
+    if (rc == PS_OK) style_apply_time(out);
     return rc;
 }
 
@@ -1057,6 +1337,80 @@ static const char *name_of(const char *const *names, int count, int i)
     return names[(i >= 0 && i < count) ? i : 0];
 }
 
+static json_t *map_of(sj_build *b, json_t *o, const style *s, const style_map *m)
+{
+    put(b, o, "by", json_string(name_of(by_names, 4, (int)m->by)));
+    json_t *from = json_array();
+    if (from) push(b, from, real_of(m->from[0])), push(b, from, real_of(m->from[1]));
+    put(b, o, "from", from);
+    put(b, o, "ease", json_string(name_of(ease_names, 4, (int)m->ease)));
+    if (m->by == STYLE_BY_FACING) put(b, o, "axis", vec3_of(m->axis));
+    if (m->by == STYLE_BY_MASK && m->mask >= 0 && m->mask < s->nmasks)
+        put(b, o, "image", string_of(s->masks[m->mask], sizeof s->masks[0]));
+    return o;
+}
+
+/* A numeric field: its number, or its variation object. */
+static json_t *param_of(sj_build *b, const style *s, float value, const style_vary *v)
+{
+    if (v->kind == STYLE_VARY_NONE) return real_of(value);
+    json_t *o = json_object();
+    if (!o) return NULL;
+    if (v->kind == STYLE_VARY_KEYS) {
+        json_t *keys = json_array();
+        for (int i = 0; keys && i < v->nkeys && i < STYLE_MAX_KEYS; i++) {
+            json_t *k = json_array();
+            if (k) push(b, k, real_of(v->keys[i][0])), push(b, k, real_of(v->keys[i][1]));
+            push(b, keys, k);
+        }
+        put(b, o, "keys", keys);
+        put(b, o, "interp", json_string(name_of(interp_names, 3, (int)v->interp)));
+        return o;
+    }
+    map_of(b, o, s, &v->map);
+    json_t *to = json_array();
+    if (to) push(b, to, real_of(v->to[0])), push(b, to, real_of(v->to[1]));
+    put(b, o, "to", to);
+    return o;
+}
+
+static json_t *color_any_of(sj_build *b, const style *s, const float rgba[4], const style_color_vary *v)
+{
+    if (v->kind == STYLE_VARY_NONE) return color_of(rgba);
+    json_t *o = json_object();
+    if (!o) return NULL;
+    if (v->kind == STYLE_VARY_KEYS) {
+        json_t *keys = json_array();
+        for (int i = 0; keys && i < v->nkeys && i < STYLE_MAX_COLOR_KEYS; i++) {
+            json_t *k = json_array();
+            if (k) push(b, k, real_of(v->t[i])), push(b, k, color_of(v->rgba[i]));
+            push(b, keys, k);
+        }
+        put(b, o, "keys", keys);
+        put(b, o, "interp", json_string(name_of(interp_names, 3, (int)v->interp)));
+        return o;
+    }
+    map_of(b, o, s, &v->map);
+    json_t *to = json_array();
+    if (to) push(b, to, color_of(v->to[0])), push(b, to, color_of(v->to[1]));
+    put(b, o, "to", to);
+    return o;
+}
+
+static json_t *ramp_of(sj_build *b, const style *s, const style_stop *stops, int n)
+{
+    json_t *ramp = json_array();
+    for (int k = 0; ramp && k < n; k++) {
+        json_t *so = json_object();
+        if (so) {
+            put(b, so, "at", real_of(stops[k].at));
+            put(b, so, "color", color_any_of(b, s, stops[k].rgba, &stops[k].vary));
+        }
+        push(b, ramp, so);
+    }
+    return ramp;
+}
+
 char *style_to_json(const style *s)
 {
     sj_build b = {false};
@@ -1108,34 +1462,131 @@ char *style_to_json(const style *s)
             put(&b, lo, "name", string_of(l->name, sizeof l->name));
             put(&b, lo, "enabled", json_boolean(l->enabled));
             put(&b, lo, "light", json_integer(l->light));
-            put(&b, lo, "specularity", real_of(l->specularity));
-            put(&b, lo, "extent", real_of(l->extent));
-            put(&b, lo, "falloff", real_of(l->falloff));
-            put(&b, lo, "cutoff", real_of(l->cutoff));
-            put(&b, lo, "anisotropy", real_of(l->anisotropy));
+            put(&b, lo, "specularity", param_of(&b, s, l->specularity, &l->vary[STYLE_P_SPECULARITY]));
+            put(&b, lo, "extent", param_of(&b, s, l->extent, &l->vary[STYLE_P_EXTENT]));
+            put(&b, lo, "falloff", param_of(&b, s, l->falloff, &l->vary[STYLE_P_FALLOFF]));
+            put(&b, lo, "cutoff", param_of(&b, s, l->cutoff, &l->vary[STYLE_P_CUTOFF]));
+            put(&b, lo, "anisotropy", param_of(&b, s, l->anisotropy, &l->vary[STYLE_P_ANISOTROPY]));
             put(&b, lo, "tangents", json_string(name_of(tangents_names, 2, (int)l->tangents)));
-            put(&b, lo, "enhancement", real_of(l->enhancement));
-            put(&b, lo, "transition", real_of(l->transition));
+            put(&b, lo, "enhancement", param_of(&b, s, l->enhancement, &l->vary[STYLE_P_ENHANCEMENT]));
+            put(&b, lo, "transition", param_of(&b, s, l->transition, &l->vary[STYLE_P_TRANSITION]));
             put(&b, lo, "geometric_term", json_boolean(l->geometric_term));
             int nstops = l->nstops < 1 ? 1 : (l->nstops > STYLE_MAX_STOPS ? STYLE_MAX_STOPS : l->nstops);
-            json_t *ramp = json_array();
-            for (int k = 0; ramp && k < nstops; k++) {
-                json_t *so = json_object();
-                if (so) {
-                    put(&b, so, "at", real_of(l->stops[k].at));
-                    put(&b, so, "color", color_of(l->stops[k].rgba));
-                }
-                push(&b, ramp, so);
-            }
-            put(&b, lo, "ramp", ramp);
+            put(&b, lo, "ramp", ramp_of(&b, s, l->stops, nstops));
+            if (l->nconcave > 0)
+                put(&b, lo, "ramp_concave",
+                    ramp_of(&b, s, l->concave, l->nconcave > STYLE_MAX_STOPS ? STYLE_MAX_STOPS : l->nconcave));
             put(&b, lo, "blend", json_string(name_of(blend_names, 4, (int)l->blend)));
-            put(&b, lo, "opacity", real_of(l->opacity));
+            put(&b, lo, "opacity", param_of(&b, s, l->opacity, &l->vary[STYLE_P_OPACITY]));
         }
         push(&b, layers, lo);
     }
     put(&b, root, "layers", layers);
 
+    put(&b, root, "time", real_of(s->time));
+    json_t *illum = json_object();
+    if (illum) {
+        put(&b, illum, "azimuth", param_of(&b, s, s->illumination.azimuth, &s->illumination.vary[0]));
+        put(&b, illum, "elevation", param_of(&b, s, s->illumination.elevation, &s->illumination.vary[1]));
+    }
+    put(&b, root, "illumination", illum);
+    if (s->isolines.layer >= 0) {
+        json_t *iso = json_object();
+        if (iso) {
+            put(&b, iso, "layer", json_integer(s->isolines.layer));
+            put(&b, iso, "count", json_integer(s->isolines.count));
+            put(&b, iso, "color", color_of(s->isolines.rgba));
+            put(&b, iso, "width", real_of(s->isolines.width));
+        }
+        put(&b, root, "isolines", iso);
+    }
+
     char *text = b.failed ? NULL : json_dumps(root, JSON_SORT_KEYS | JSON_COMPACT | JSON_REAL_PRECISION(9));
     json_decref(root);
     return text;
+}
+
+/* ------------------------------------------------------------------------------------
+ * Evaluating variations.
+ */
+static double smooth01(double t) { return t * t * (3 - 2 * t); }
+
+float style_keys_eval(const style_vary *v, double t)
+{
+    int n = v->nkeys;
+    if (n <= 0) return 0.0f;
+    if (t <= v->keys[0][0]) return v->keys[0][1];
+    if (t >= v->keys[n - 1][0]) return v->keys[n - 1][1];
+    int i = 0;
+    while (i + 1 < n && v->keys[i + 1][0] <= t) i++;
+    double t0 = v->keys[i][0], t1 = v->keys[i + 1][0];
+    double a = v->keys[i][1], b = v->keys[i + 1][1];
+    double w = (t - t0) / (t1 - t0);
+    if (v->interp == STYLE_INTERP_STEP) return (float)a;
+    if (v->interp == STYLE_INTERP_SMOOTH) w = smooth01(w);
+    return (float)(a + (b - a) * w);
+}
+
+static void color_keys_eval(const style_color_vary *v, double t, float out[4])
+{
+    int n = v->nkeys;
+    if (n <= 0) return;
+    if (t <= v->t[0]) {
+        memcpy(out, v->rgba[0], 4 * sizeof(float));
+        return;
+    }
+    if (t >= v->t[n - 1]) {
+        memcpy(out, v->rgba[n - 1], 4 * sizeof(float));
+        return;
+    }
+    int i = 0;
+    while (i + 1 < n && v->t[i + 1] <= t) i++;
+    double w = (t - v->t[i]) / (v->t[i + 1] - v->t[i]);
+    if (v->interp == STYLE_INTERP_STEP) w = 0;
+    if (v->interp == STYLE_INTERP_SMOOTH) w = smooth01(w);
+    for (int k = 0; k < 4; k++) out[k] = (float)(v->rgba[i][k] + (v->rgba[i + 1][k] - v->rgba[i][k]) * w);
+}
+
+double style_map_weight(const style_map *m, double q)
+{
+    double t = (q - m->from[0]) / (double)(m->from[1] - m->from[0]);
+    t = t < 0 ? 0 : t > 1 ? 1 : t;
+    switch (m->ease) {
+    case STYLE_EASE_SMOOTH: return smooth01(t);
+    case STYLE_EASE_IN: return t * t;
+    case STYLE_EASE_OUT: return 1 - (1 - t) * (1 - t);
+    default: return t;
+    }
+}
+
+float *style_layer_param(style_layer *l, style_param p)
+{
+    switch (p) {
+    case STYLE_P_SPECULARITY: return &l->specularity;
+    case STYLE_P_EXTENT: return &l->extent;
+    case STYLE_P_FALLOFF: return &l->falloff;
+    case STYLE_P_CUTOFF: return &l->cutoff;
+    case STYLE_P_ANISOTROPY: return &l->anisotropy;
+    case STYLE_P_ENHANCEMENT: return &l->enhancement;
+    case STYLE_P_TRANSITION: return &l->transition;
+    default: return &l->opacity;
+    }
+}
+
+void style_apply_time(style *s)
+{
+    for (int i = 0; i < 2; i++)
+        if (s->illumination.vary[i].kind == STYLE_VARY_KEYS)
+            *(i ? &s->illumination.elevation : &s->illumination.azimuth) = style_keys_eval(&s->illumination.vary[i], s->time);
+    for (int i = 0; i < s->nlayers && i < STYLE_MAX_LAYERS; i++) {
+        style_layer *l = &s->layers[i];
+        for (int p = 0; p < STYLE_P_COUNT; p++)
+            if (l->vary[p].kind == STYLE_VARY_KEYS) *style_layer_param(l, (style_param)p) = style_keys_eval(&l->vary[p], s->time);
+        for (int k = 0; k < l->nstops && k < STYLE_MAX_STOPS; k++)
+            if (l->stops[k].vary.kind == STYLE_VARY_KEYS) color_keys_eval(&l->stops[k].vary, s->time, l->stops[k].rgba);
+        if (l->vary[STYLE_P_FALLOFF].kind != STYLE_VARY_NONE || l->vary[STYLE_P_CUTOFF].kind != STYLE_VARY_NONE) {
+            if (l->cutoff < l->falloff) l->cutoff = l->falloff;
+            if (l->cutoff > 180) l->cutoff = 180;
+        }
+    }
 }

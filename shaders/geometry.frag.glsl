@@ -4,10 +4,12 @@
 in vec3 v_position;
 in vec3 v_normal;
 in vec4 v_tangent;
+in vec2 v_uv;
 
 layout(location = 0) out vec4 o_normal;    // view-space unit normal, a = 1 on the mesh
 layout(location = 1) out vec4 o_tangent;   // view-space mesh tangent (xyz), a = 1 if any
 layout(location = 2) out vec4 o_position;  // view-space position, a = 1 on the mesh
+layout(location = 3) out vec2 o_uv;        // the mesh's UVs (for masks)
 
 void main()
 {
@@ -22,4 +24,5 @@ void main()
     o_normal = vec4(n, 1.0);
     o_tangent = vec4(t, has_t);
     o_position = vec4(v_position, 1.0);
+    o_uv = v_uv;
 }

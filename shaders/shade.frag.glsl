@@ -7,16 +7,25 @@
 //   u = clamp(acos(d . l) - tau~, 0, pi), tau~ = tau + mu tanh(kappa chi)   eq. 2, 6
 //   I(u) = |beta + (1 - beta) cos u|+ ^ gamma               eq. 3
 // beta and gamma come from the CPU (eq. 7-8, limits taken there: flags.x = 1 is the step
-// profile). Compositing follows the W3C compositing model (separable blend modes, then
-// source-over; "add" is plus-lighter), on premultiplied colour.
+// profile) unless fall-off or cut-off vary per pixel, when profile() below computes them
+// the same way. Parameters mapped from a per-pixel quantity (depth, height, mask) are
+// evaluated here; keyframes and facing mappings were evaluated on the CPU. Compositing
+// follows the W3C compositing model (separable blend modes, then source-over; "add" is
+// plus-lighter), on premultiplied colour.
 #define MAX_LAYERS 16
 #define PI 3.14159265358979
 
 struct Layer {
-    vec4 a;      // alpha (specularity), tau (rad), beta, gamma
-    vec4 b;      // lambda, mu (rad), chi, opacity
-    vec4 light;  // xyz: view-space direction towards the light, or position; w: 0 dir, 1 point
-    ivec4 flags; // step profile, blend mode, tangents (0 mesh, 1 meridian), geometric term
+    vec4 a;        // alpha (specularity), tau (rad), beta, gamma
+    vec4 b;        // lambda, mu (rad), chi, opacity
+    vec4 light;    // xyz: view-space direction towards the light, or position; w: 0 dir, 1 point
+    ivec4 flags;   // step profile, blend mode, tangents (0 mesh, 1 meridian), geometric term
+    vec4 fc;       // falloff (rad), cutoff (rad), ramp mode (0 one, 1 mapped pair, 2 concave pair), any map
+    ivec4 map0;    // per-parameter map codes, parameters 0..3 (0: none), see map_weight()
+    ivec4 map1;    // parameters 4..7
+    vec4 range[8]; // from0, from1, to0, to1 (angles in radians)
+    ivec4 cmap;    // x: the colour mapping's code (ramp mode 1)
+    vec4 crange;   // its from0, from1
 };
 
 layout(std140) uniform Layers {
@@ -27,11 +36,20 @@ uniform vec4 u_background;       // straight alpha, display space
 uniform bool u_orthographic;
 uniform vec3 u_up_view;          // world +Y in view space (the meridian axis)
 uniform vec3 u_x_view;           // world +X in view space (the axis at the poles)
+uniform mat4 u_inv_view;         // view -> world (height mappings)
+uniform vec2 u_depth;            // nearest view depth of the bounding sphere, its diameter
+uniform vec2 u_height;           // world y of the bounds' bottom, their height
 uniform sampler2D u_normal;
 uniform sampler2D u_tangent;
 uniform sampler2D u_position;
 uniform sampler2D u_kappa;
-uniform sampler2DArray u_ramps;  // one 256-texel row per layer: K(u) over u / pi
+uniform sampler2D u_uv;
+uniform sampler2D u_mask0, u_mask1, u_mask2, u_mask3;
+uniform sampler2DArray u_ramps;  // rows 2i and 2i+1 for layer i: K(u) over u / pi
+uniform int u_iso;               // packed layer index of the isolines, -1: none
+uniform int u_iso_count;
+uniform vec4 u_iso_color;        // straight alpha
+uniform float u_iso_width;       // in samples
 
 out vec4 o_color;                // premultiplied
 
@@ -42,6 +60,50 @@ vec3 blend_fn(int mode, vec3 cb, vec3 cs)
     return cs;                                   // alpha (normal)
 }
 
+// A map code is 1 + by + (ease << 4) + (mask << 8); by: 0 depth, 2 height, 3 mask.
+float map_weight(int code, vec2 from, vec3 pos, vec2 uv)
+{
+    int by = (code - 1) & 15, ease = (code >> 4) & 15, mask = (code >> 8) & 15;
+    float q;
+    if (by == 0) {
+        q = (-pos.z - u_depth.x) / u_depth.y;
+    } else if (by == 2) {
+        q = ((u_inv_view * vec4(pos, 1.0)).y - u_height.x) / u_height.y;
+    } else {
+        vec2 st = vec2(uv.x, 1.0 - uv.y);
+        q = mask == 0 ? texture(u_mask0, st).r : mask == 1 ? texture(u_mask1, st).r
+          : mask == 2 ? texture(u_mask2, st).r : texture(u_mask3, st).r;
+    }
+    float t = clamp((q - from.x) / (from.y - from.x), 0.0, 1.0);
+    if (ease == 1) return t * t * (3.0 - 2.0 * t);
+    if (ease == 2) return t * t;
+    if (ease == 3) return 1.0 - (1.0 - t) * (1.0 - t);
+    return t;
+}
+
+float param(Layer L, int p, float base, vec3 pos, vec2 uv)
+{
+    int code = p < 4 ? L.map0[p] : L.map1[p - 4];
+    if (code == 0) return base;
+    vec4 r = L.range[p];
+    return mix(r.z, r.w, map_weight(code, r.xy, pos, uv));
+}
+
+// beta(c), gamma(f, c) as shading_profile_make does (eq. 7-8 and their limits).
+void profile(float f, float c, out float beta, out float gamma, out bool step_)
+{
+    f = clamp(f, 0.0, PI);
+    c = clamp(c, f, PI);
+    step_ = c < 1e-6 || f < 1e-6;
+    beta = 0.0;
+    gamma = 1.0;
+    if (step_) return;
+    float s = sin(0.5 * c);
+    beta = -cos(c) / (2.0 * s * s);
+    float sf = sin(f), a = sin(0.5 * (c - f)), b = sin(0.5 * (c + f));
+    gamma = f > PI - 1e-6 ? 0.5 : (a * a + b * b) / (sf * sf);
+}
+
 void main()
 {
     ivec2 c = ivec2(gl_FragCoord.xy);
@@ -50,6 +112,7 @@ void main()
     if (pos.w < 0.5) { o_color = bg; return; }
     vec3 n = normalize(texelFetch(u_normal, c, 0).xyz);
     vec4 tm = texelFetch(u_tangent, c, 0);
+    vec2 uv = texelFetch(u_uv, c, 0).xy;
     float kappa = texelFetch(u_kappa, c, 0).r;
     vec3 v = u_orthographic ? vec3(0.0, 0.0, 1.0) : normalize(-pos.xyz);
 
@@ -58,12 +121,24 @@ void main()
     vec3 t_meridian = normalize(axis - dot(axis, n) * n);
 
     vec4 acc = bg;   // premultiplied
+    float iso_u = 0.0;
     for (int i = 0; i < u_nlayers; i++) {
         Layer L = u_layers[i];
-        float alpha = L.a.x;
+        float alpha = L.a.x, tau0 = L.a.y, beta = L.a.z, gam = L.a.w;
+        float lambda = L.b.x, mu = L.b.y, chi = L.b.z, opacity = L.b.w;
+        bool step_ = L.flags.x != 0;
+        if (L.fc.w > 0.5) {  // some parameter is mapped per pixel
+            alpha = clamp(param(L, 0, alpha, pos.xyz, uv), 0.0, 1.0);
+            tau0 = param(L, 1, tau0, pos.xyz, uv);
+            float f = param(L, 2, L.fc.x, pos.xyz, uv), cc = param(L, 3, L.fc.y, pos.xyz, uv);
+            if (L.map0.z != 0 || L.map0.w != 0) profile(f, max(cc, f), beta, gam, step_);
+            lambda = clamp(param(L, 4, lambda, pos.xyz, uv), -0.999999, 0.999999);
+            mu = param(L, 5, mu, pos.xyz, uv);
+            chi = param(L, 6, chi, pos.xyz, uv);
+            opacity = clamp(param(L, 7, opacity, pos.xyz, uv), 0.0, 1.0);
+        }
         vec3 l = L.light.w > 0.5 ? normalize(L.light.xyz - pos.xyz) : normalize(L.light.xyz);
         vec3 vv = v;
-        float lambda = L.b.x;
         vec3 h = l + v;
         if (lambda != 0.0 && alpha > 0.0 && dot(h, h) > 1e-12) {
             h = normalize(h);
@@ -78,22 +153,31 @@ void main()
         vec3 r = reflect(-vv, n);
         vec3 d = (1.0 - alpha) * n + alpha * r;
         d = dot(d, d) > 1e-12 ? normalize(d) : n;
-        float tau = L.a.y + (L.b.y != 0.0 ? L.b.y * tanh(kappa * L.b.z) : 0.0);
-        float u = clamp(acos(clamp(dot(d, l), -1.0, 1.0)) - tau, 0.0, PI);
+        float tau = tau0 + (mu != 0.0 ? mu * tanh(kappa * chi) : 0.0);
+        float u_raw = acos(clamp(dot(d, l), -1.0, 1.0)) - tau;
+        if (i == u_iso) iso_u = u_raw;
+        float u = clamp(u_raw, 0.0, PI);
         float I;
-        if (L.flags.x != 0) {
+        if (step_) {
             I = u <= 0.0 ? 1.0 : 0.0;
         } else {
             // beta + (1 - beta) cos u, written as 1 - (1 - beta) 2 sin^2(u/2) so that the
             // large |beta| of small cut-offs does not cancel in float.
             float sh = sin(0.5 * u);
-            float x = 1.0 - (1.0 - L.a.z) * 2.0 * sh * sh;
-            I = x > 0.0 ? pow(x, L.a.w) : 0.0;
+            float x = 1.0 - (1.0 - beta) * 2.0 * sh * sh;
+            I = x > 0.0 ? pow(x, gam) : 0.0;
         }
         if (L.flags.w != 0) I *= (1.0 - alpha) + alpha * dot(n, l);
         I = clamp(I, 0.0, 1.0);
-        vec4 K = texture(u_ramps, vec3((u / PI) * (255.0 / 256.0) + 0.5 / 256.0, 0.5, float(i)));
-        float as = I * L.b.w * K.a;
+        vec3 rc = vec3((u / PI) * (255.0 / 256.0) + 0.5 / 256.0, 0.5, float(2 * i));
+        vec4 K = texture(u_ramps, rc);
+        if (L.fc.z > 1.5) {         // concave ramp: w = 1 convex (main ramp), 0 concave
+            float w = 0.5 * (1.0 + tanh(kappa * chi));
+            K = mix(texture(u_ramps, rc + vec3(0.0, 0.0, 1.0)), K, w);
+        } else if (L.fc.z > 0.5) {  // colours mapped per pixel: the two ends' ramps
+            K = mix(K, texture(u_ramps, rc + vec3(0.0, 0.0, 1.0)), map_weight(L.cmap.x, L.crange.xy, pos.xyz, uv));
+        }
+        float as = I * opacity * K.a;
         vec3 cs = K.rgb;
         int mode = L.flags.y;
         if (mode == 1) {               // add (plus-lighter)
@@ -104,6 +188,15 @@ void main()
             vec3 mixed = (1.0 - ab) * cs + ab * blend_fn(mode, cb, cs);
             acc = vec4(as * mixed + (1.0 - as) * acc.rgb, as + ab * (1.0 - as));
         }
+    }
+    if (u_iso >= 0) {
+        // Isolines of u at k pi / count, k = 0..count-1 (k = 0 is the edge of the extent,
+        // where u leaves 0), anti-aliased over the screen-space gradient of u.
+        float stepu = PI / float(u_iso_count);
+        float k = clamp(floor(iso_u / stepu + 0.5), 0.0, float(u_iso_count - 1));
+        float dist = abs(iso_u - k * stepu) / max(fwidth(iso_u), 1e-6);
+        float cover = clamp(0.5 * u_iso_width - dist + 0.5, 0.0, 1.0) * u_iso_color.a;
+        acc = vec4(u_iso_color.rgb * cover + acc.rgb * (1.0 - cover), cover + acc.a * (1.0 - cover));
     }
     o_color = clamp(acc, 0.0, 1.0);
 }

@@ -111,8 +111,8 @@ static void make_style(const params *p, style *s)
     L->blend = STYLE_BLEND_ALPHA;
     L->opacity = 1;
     L->nstops = 2;
-    L->stops[0] = (style_stop){0, {0, 1, 0, 1}};
-    L->stops[1] = (style_stop){1, {1, 1, 0, 1}};
+    L->stops[0] = (style_stop){.at = 0, .rgba = {0, 1, 0, 1}};
+    L->stops[1] = (style_stop){.at = 1, .rgba = {1, 1, 0, 1}};
 }
 
 /* Renders p and compares; returns the number of pixels out of bound, and writes the
@@ -216,7 +216,7 @@ static void test_lambert_is_cosine(void **state)
     style s;
     make_style(&p, &s);
     s.layers[0].nstops = 1;
-    s.layers[0].stops[0] = (style_stop){0, {1, 1, 1, 1}};
+    s.layers[0].stops[0] = (style_stop){.at = 0, .rgba = {1, 1, 1, 1}};
     uint8_t *px = NULL;
     ps_error err = {0};
     assert_int_equal(render_frame(f->r, &s, f->sphere, "builtin:sphere", NULL, &px, NULL, &err), PS_OK);

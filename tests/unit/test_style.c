@@ -318,7 +318,7 @@ static void test_canonical_form(void **state)
     json_t *root = json_loads(text, 0, &je);
     assert_non_null(root);
     const char *const top[] = {"antialias", "background", "camera", "curvature", "height",
-                               "layers", "lights", "mesh", "width"};
+                               "illumination", "layers", "lights", "mesh", "time", "width"};
     const char *key;
     json_t *v;
     size_t i = 0;
