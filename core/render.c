@@ -592,7 +592,15 @@ static void bind_masks(render_ctx *r, const render_options *opts)
         gl->ActiveTexture(GL_TEXTURE0 + 5 + (GLenum)k);
         gl->BindTexture(GL_TEXTURE_2D, r->tex_mask[k]);
         gl->Uniform1i(r->loc.s_mask[k], 5 + k);
-        if (!m || !m->rgba) continue;
+        if (!m || !m->rgba) {
+            if (r->mask_key[k]) { /* drop the last frame's image: a missing mask samples 0 */
+                const uint8_t zero[4] = {0, 0, 0, 255};
+                gl->TexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, 1, 1, 0, GL_RGBA, GL_UNSIGNED_BYTE, zero);
+                free(r->mask_key[k]);
+                r->mask_key[k] = NULL;
+            }
+            continue;
+        }
         if (r->mask_key[k] && m->key && !strcmp(r->mask_key[k], m->key)) continue;
         gl->PixelStorei(GL_UNPACK_ALIGNMENT, 1);
         gl->TexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, m->w, m->h, 0, GL_RGBA, GL_UNSIGNED_BYTE, m->rgba);
