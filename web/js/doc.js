@@ -1,0 +1,205 @@
+// doc.js — the style document as the editor holds it: defaults, normalisation, JSON paths,
+// colours.
+//
+// The editor keeps the style as a plain JSON object that is always a valid *shape* of the
+// style document (core/style.h, docs/STYLE.md): only known fields, every field the editor
+// shows written out explicitly. Validation of values (ranges, cut-off >= fall-off, ...) is
+// the server's job: the editor never second-guesses it, it shows the server's message next
+// to the control (see errors in main.js). Does NOT: talk to the server or touch the DOM.
+
+export const BUILTIN_MESHES = ['builtin:sphere', 'builtin:torus', 'builtin:blob', 'builtin:knot'];
+export const BLENDS = ['alpha', 'add', 'multiply', 'screen'];
+export const TANGENTS = ['mesh', 'meridian'];
+
+// The paper's per-layer controls (Table 1 of Vanderhaeghe et al. 2011). min/max bound the
+// slider only; the numeric field accepts any finite number and lets the server judge it.
+export const LAYER_PARAMS = [
+  { key: 'specularity', label: 'Specularity', symbol: 'α', unit: '', min: 0, max: 1, step: 0.01,
+    help: 'α: 0 shades around the normal (diffuse-like), 1 around the reflected view vector (specular-like)' },
+  { key: 'extent', label: 'Extent', symbol: 'τ', unit: '°', min: -180, max: 180, step: 0.5,
+    help: 'τ: shifts where u starts; larger grows the lit region, 180 covers everything' },
+  { key: 'falloff', label: 'Fall-off', symbol: 'f', unit: '°', min: 0, max: 180, step: 0.5,
+    help: 'f: where the intensity profile has its inflection; small gives a sharp edge' },
+  { key: 'cutoff', label: 'Cut-off', symbol: 'c', unit: '°', min: 0, max: 180, step: 0.5,
+    help: 'c: where the intensity reaches zero; must be at least the fall-off' },
+  { key: 'anisotropy', label: 'Anisotropy', symbol: 'λ', unit: '', min: -0.99, max: 0.99, step: 0.01,
+    help: 'λ in (−1, 1): stretches the highlight along (λ > 0) or across (λ < 0) the tangents; needs specularity > 0' },
+  { key: 'enhancement', label: 'Enhancement', symbol: 'µ', unit: '°', min: -90, max: 90, step: 0.5,
+    help: 'µ: degrees added to the extent at full convexity (subtracted in concavities)' },
+  { key: 'transition', label: 'Transition', symbol: 'χ', unit: '', min: 0, max: 100, step: 0.5,
+    help: 'χ: how fast the enhancement saturates with curvature (tanh(κχ))' },
+  { key: 'opacity', label: 'Opacity', symbol: '', unit: '', min: 0, max: 1, step: 0.01,
+    help: 'opacity of the whole layer when composited' },
+];
+
+export const CAMERA_PARAMS = [
+  { key: 'azimuth', label: 'Azimuth', unit: '°', min: -180, max: 180, step: 0.5, help: 'rotation about the world Y axis' },
+  { key: 'elevation', label: 'Elevation', unit: '°', min: -90, max: 90, step: 0.5, help: 'rotation above (+) or below (−) the horizon' },
+  { key: 'zoom', label: 'Zoom', unit: '×', min: 0.1, max: 8, step: 0.01, help: 'magnification of the framed mesh' },
+  { key: 'fov', label: 'Field of view', unit: '°', min: 1, max: 169, step: 0.5, help: 'perspective field of view across the shorter side' },
+];
+
+// A new layer as the editor adds it (the server's defaults, with an explicit colour).
+export function defaultLayer(index = 0) {
+  return {
+    name: `layer ${index}`, enabled: true, light: 0,
+    specularity: 0, extent: 0, falloff: 90, cutoff: 90, anisotropy: 0,
+    tangents: 'mesh', enhancement: 0, transition: 1, geometric_term: false,
+    color: '#ffffff', blend: 'alpha', opacity: 1,
+  };
+}
+
+// The server's default light direction is normalize(1, 1, 1).
+const DEFAULT_DIRECTION = [0.57735, 0.57735, 0.57735];
+
+export function defaultLight(n = 1) {
+  return { id: n === 1 ? 'key' : `light${n}`, type: 'directional', direction: [...DEFAULT_DIRECTION], space: 'camera' };
+}
+
+export function defaultStyle() {
+  return normalize({
+    mesh: 'builtin:sphere',
+    background: '#202428',
+    lights: [{ ...defaultLight(1), direction: [0.4, 0.6, 0.7] }],
+    layers: [
+      { ...defaultLayer(0), name: 'ambient', extent: 180, color: '#1e2a3a' },
+      { ...defaultLayer(1), name: 'diffuse', color: '#c8553d' },
+      { ...defaultLayer(2), name: 'highlight', specularity: 1, falloff: 10, cutoff: 20, color: '#ffffff', blend: 'add' },
+    ],
+  });
+}
+
+const isObj = (v) => v !== null && typeof v === 'object' && !Array.isArray(v);
+
+// Fills every field the editor shows with the server's default (core/style.c) and nothing
+// else, so that the document means what it meant before: an absent "lights" is the one
+// key light, an absent "layers" the one white diffuse layer. Fields the editor does not
+// know are kept as they are so that the server reports them (unknown fields are errors),
+// never silently dropped; a point light without its required position is left for the
+// server to report too. Returns a new object; the input is not modified.
+export function normalize(input) {
+  if (!isObj(input)) throw new Error('a style document must be a JSON object');
+  const d = structuredClone(input);
+  // The editor cannot show a document of another shape: say where it is wrong.
+  for (const k of ['camera', 'curvature']) if (d[k] !== undefined && !isObj(d[k])) throw new Error(`${k}: must be an object`);
+  for (const k of ['lights', 'layers']) {
+    if (d[k] === undefined) continue;
+    if (!Array.isArray(d[k])) throw new Error(`${k}: must be an array of objects`);
+    d[k].forEach((x, i) => { if (!isObj(x)) throw new Error(`${k}[${i}]: must be an object`); });
+  }
+  d.mesh ??= 'builtin:sphere';
+  d.width ??= 512;
+  d.height ??= 512;
+  d.background ??= '#00000000';
+  d.antialias ??= 2;
+  d.camera = { projection: 'perspective', fov: 30, azimuth: 0, elevation: 0, zoom: 1, ...(isObj(d.camera) ? d.camera : {}) };
+  d.curvature = { scale: 1, ...(isObj(d.curvature) ? d.curvature : {}) };
+  if (d.lights === undefined) d.lights = [defaultLight(1)];
+  if (Array.isArray(d.lights)) {
+    d.lights = d.lights.map((l) => {
+      const out = { type: 'directional', space: 'camera', ...l };
+      if (out.type !== 'point' && out.position === undefined) out.direction ??= [...DEFAULT_DIRECTION];
+      return out;
+    });
+  }
+  if (d.layers === undefined) d.layers = [{ ...defaultLayer(0), name: 'diffuse' }];
+  if (Array.isArray(d.layers)) {
+    d.layers = d.layers.map((l, i) => {
+      const out = { ...defaultLayer(i), ...l };
+      if (l.ramp !== undefined) delete out.color; // a ramp replaces the single colour
+      return out;
+    });
+  }
+  return d;
+}
+
+// ---- JSON paths: "layers[1].ramp[0].at" <-> ['layers', 1, 'ramp', 0, 'at'] ----
+export function parsePath(path) {
+  const out = [];
+  const re = /([^.[\]]+)|\[(\d+)\]/g;
+  let m;
+  while ((m = re.exec(path)) !== null) out.push(m[2] !== undefined ? Number(m[2]) : m[1]);
+  return out;
+}
+
+export function formatPath(parts) {
+  return parts.map((p, i) => (typeof p === 'number' ? `[${p}]` : (i ? '.' : '') + p)).join('');
+}
+
+export function getPath(obj, path) {
+  let cur = obj;
+  for (const p of Array.isArray(path) ? path : parsePath(path)) {
+    if (cur === null || typeof cur !== 'object') return undefined;
+    cur = cur[p];
+  }
+  return cur;
+}
+
+export function setPath(obj, path, value) {
+  const parts = Array.isArray(path) ? path : parsePath(path);
+  let cur = obj;
+  for (let i = 0; i < parts.length - 1; i++) {
+    if (cur[parts[i]] === null || typeof cur[parts[i]] !== 'object') cur[parts[i]] = typeof parts[i + 1] === 'number' ? [] : {};
+    cur = cur[parts[i]];
+  }
+  cur[parts[parts.length - 1]] = value;
+}
+
+// ---- colours: "#rrggbb" or "#rrggbbaa" ----
+export function splitColor(text) {
+  const m = /^#([0-9a-f]{6})([0-9a-f]{2})?$/i.exec(String(text || ''));
+  if (!m) return { hex: '#000000', alpha: 1 };
+  return { hex: `#${m[1].toLowerCase()}`, alpha: m[2] === undefined ? 1 : parseInt(m[2], 16) / 255 };
+}
+
+export function joinColor(hex, alpha) {
+  const a = Math.round(Math.min(1, Math.max(0, Number(alpha))) * 255);
+  return a === 255 ? hex.toLowerCase() : hex.toLowerCase() + a.toString(16).padStart(2, '0');
+}
+
+export function colorToRgb(text) {
+  const { hex, alpha } = splitColor(text);
+  return [parseInt(hex.slice(1, 3), 16), parseInt(hex.slice(3, 5), 16), parseInt(hex.slice(5, 7), 16), alpha];
+}
+
+// Colour of a ramp at position t (for new stops and the swatches), linear in display space.
+export function sampleRamp(ramp, t) {
+  if (!ramp.length) return '#ffffff';
+  const s = [...ramp].sort((a, b) => a.at - b.at);
+  if (t <= s[0].at) return s[0].color;
+  if (t >= s[s.length - 1].at) return s[s.length - 1].color;
+  for (let i = 1; i < s.length; i++) {
+    if (t <= s[i].at) {
+      const a = colorToRgb(s[i - 1].color), b = colorToRgb(s[i].color);
+      const k = (t - s[i - 1].at) / Math.max(1e-9, s[i].at - s[i - 1].at);
+      const c = a.map((v, j) => v + (b[j] - v) * k);
+      const hex = '#' + c.slice(0, 3).map((v) => Math.round(v).toString(16).padStart(2, '0')).join('');
+      return joinColor(hex, c[3]);
+    }
+  }
+  return s[s.length - 1].color;
+}
+
+export function layerSwatchCss(layer) {
+  if (Array.isArray(layer.ramp) && layer.ramp.length) {
+    const stops = [...layer.ramp].sort((a, b) => a.at - b.at).map((s) => `${cssColor(s.color)} ${(s.at * 100).toFixed(1)}%`);
+    return stops.length === 1 ? cssColor(layer.ramp[0].color) : `linear-gradient(90deg, ${stops.join(', ')})`;
+  }
+  return cssColor(layer.color);
+}
+
+export function cssColor(text) {
+  const [r, g, b, a] = colorToRgb(text);
+  return `rgba(${r}, ${g}, ${b}, ${a.toFixed(3)})`;
+}
+
+// ---- vectors ----
+export function normalize3(v) {
+  const n = Math.hypot(v[0], v[1], v[2]);
+  return n > 1e-9 ? v.map((x) => x / n) : [0, 0, 1];
+}
+
+export const round = (x, digits = 3) => Number(Number(x).toFixed(digits));
+
+// The stable text of a document: what export writes and what the URL and storage keep.
+export const stringify = (doc) => JSON.stringify(doc, null, 2);
