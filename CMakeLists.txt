@@ -39,6 +39,9 @@ pkg_check_modules(ASSIMP REQUIRED IMPORTED_TARGET assimp)
 pkg_check_modules(MHD REQUIRED IMPORTED_TARGET libmicrohttpd)
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng)
+pkg_check_modules(ZLIB REQUIRED IMPORTED_TARGET zlib)  # crc32 for APNG chunks
+# libcurl: the HTTP client of `primshade thumbnails --server` (server/ only).
+pkg_check_modules(CURL REQUIRED IMPORTED_TARGET libcurl)
 # OSMesa is only dlopen()ed at run time (newer Mesa dropped it): nothing to find here.
 
 # --- GL loader: python3-glad, generated at build time (multi-context: one GladGLContext
@@ -78,7 +81,7 @@ add_library(ps_core STATIC ${PS_CORE_SRC} ${PS_SHADERS_C})
 target_include_directories(ps_core PUBLIC ${CMAKE_SOURCE_DIR}/core)
 target_compile_options(ps_core PRIVATE $<$<COMPILE_LANGUAGE:C>:${PS_C_WARNINGS}> $<$<COMPILE_LANGUAGE:CXX>:${PS_WARNINGS}>)
 target_link_libraries(ps_core PUBLIC ps_glad PkgConfig::EGL PkgConfig::JANSSON PkgConfig::ASSIMP
-                      PkgConfig::OIIO PkgConfig::PNG Threads::Threads ${CMAKE_DL_LIBS} m)
+                      PkgConfig::OIIO PkgConfig::PNG PkgConfig::ZLIB Threads::Threads ${CMAKE_DL_LIBS} m)
 
 # --- the primshade executable (CLI and daemon)
 file(GLOB PS_SERVER_SRC CONFIGURE_DEPENDS server/*.c)
@@ -86,7 +89,7 @@ add_executable(primshade ${PS_SERVER_SRC} ${PS_PRESETS_C})
 target_compile_options(primshade PRIVATE ${PS_C_WARNINGS})
 target_compile_definitions(primshade PRIVATE PS_VERSION="${PROJECT_VERSION}"
                            PS_WEB_DIR_DEFAULT="${CMAKE_SOURCE_DIR}/web")
-target_link_libraries(primshade PRIVATE ps_core PkgConfig::MHD)
+target_link_libraries(primshade PRIVATE ps_core PkgConfig::MHD PkgConfig::CURL)
 set_target_properties(primshade PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
 if(PRIMSHADE_TESTS)

@@ -25,7 +25,7 @@ RUN apt-get update \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
       build-essential cmake pkg-config ca-certificates libegl-dev \
       libmicrohttpd-dev libopenimageio-dev libjansson-dev libassimp-dev libcmocka-dev \
-      libpng-dev python3 python3-glad \
+      libpng-dev libcurl4-openssl-dev python3 python3-glad \
  && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 # What is sent is trimmed by deploy/Dockerfile.dockerignore (build dirs, node_modules, .git).
@@ -40,7 +40,7 @@ FROM debian:12-slim AS runtime
 RUN apt-get update \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
       libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 libmicrohttpd12 \
-      libopenimageio2.4 libjansson4 libassimp5 libpng16-16 \
+      libopenimageio2.4 libjansson4 libassimp5 libpng16-16 libcurl4 \
  && rm -rf /var/lib/apt/lists/*
 
 # libglvnd vendor file for the NVIDIA driver. Not every version of the NVIDIA container

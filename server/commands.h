@@ -8,5 +8,6 @@ int cli_render(int argc, char **argv);     /* cli.c: render STYLE.json -o OUT.pn
 int cli_validate(int argc, char **argv);   /* cli.c: validate STYLE.json */
 int cli_info(int argc, char **argv);       /* cli.c: backends, GL renderer and version */
 int serve_main(int argc, char **argv);     /* serve.c: the HTTP daemon */
+int cli_thumbnails(int argc, char **argv); /* thumbnails.c: a folder of meshes in one process */
 
 #endif

@@ -12,6 +12,7 @@ static const struct {
     {"serve", serve_main, "run the shading-preview HTTP daemon (default 127.0.0.1:8080)"},
     {"render", cli_render, "render STYLE.json -o OUT.png [--backend B] [--width W --height H] [--mesh-dir DIR]"},
     {"validate", cli_validate, "validate STYLE.json and print it with every default filled"},
+    {"thumbnails", cli_thumbnails, "thumbnails --style STYLE.json [--size WxH] [-j N] [--server URL] -o OUTDIR INPUT..."},
     {"info", cli_info, "list the GL backends found, with their renderer and version"},
 };
 
@@ -20,7 +21,7 @@ static void usage(FILE *f)
     fprintf(f, "primshade %s: dynamic stylized shading primitives, rendered headlessly\n\n"
                "usage: primshade COMMAND [ARGS]\n\n", PS_VERSION);
     for (size_t i = 0; i < sizeof commands / sizeof commands[0]; i++)
-        fprintf(f, "  %-9s %s\n", commands[i].name, commands[i].help);
+        fprintf(f, "  %-10s %s\n", commands[i].name, commands[i].help);
     fprintf(f, "\n'primshade COMMAND --help' for a command's options.\n");
 }
 
