@@ -8,6 +8,7 @@
 #include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 #include <png.h>
+#include <zlib.h>
 
 #include <cstdio>
 #include <cstdlib>
@@ -70,22 +71,40 @@ const char *ext_of(image_format f)
     }
 }
 
+/* A temporary file name with the given extension, created empty (mkstemps). OpenImageIO
+ * 2.4's writers and readers do not all honour an IOProxy (its TIFF writer writes to the
+ * named file in the working directory, its GIF reader crashes seeking a memory proxy), so
+ * the non-PNG paths go through a private temporary file instead. */
+bool temp_path(const char *ext, std::string &path)
+{
+    const char *dir = getenv("TMPDIR");
+    std::string tmpl = std::string(dir && *dir ? dir : "/tmp") + "/primshade-XXXXXX" + ext;
+    std::vector<char> buf(tmpl.begin(), tmpl.end());
+    buf.push_back(0);
+    int fd = mkstemps(buf.data(), (int)strlen(ext));
+    if (fd < 0) return false;
+    close(fd);
+    path = buf.data();
+    return true;
+}
+
 ps_code encode_oiio(const uint8_t *rgba, int w, int h, const image_encode_desc *d, std::vector<uint8_t> &out,
                     ps_error *err)
 {
-    Filesystem::IOVecOutput vec(out);
-    std::string name = std::string("out") + ext_of(d->format);
-    auto o = ImageOutput::create(name, &vec);
-    if (!o) return ps_error_set(err, PS_ERR_UNSUPPORTED, nullptr, "no encoder for %s", ext_of(d->format));
+    std::string path;
+    if (!temp_path(ext_of(d->format), path)) return ps_error_set(err, PS_ERR_IO, nullptr, "no temporary file: %s", strerror(errno));
+    auto o = ImageOutput::create(path);
+    if (!o) {
+        unlink(path.c_str());
+        return ps_error_set(err, PS_ERR_UNSUPPORTED, nullptr, "no encoder for %s", ext_of(d->format));
+    }
     int channels = d->format == IMAGE_JPEG ? 3 : 4;
     ImageSpec spec(w, h, channels, d->format == IMAGE_EXR ? TypeDesc::HALF : TypeDesc::UINT8);
     if (d->format == IMAGE_JPEG) spec.attribute("Compression", "jpeg:" + std::to_string(d->jpeg_quality ? d->jpeg_quality : 90));
-    spec.attribute("oiio:ioproxy", TypeDesc::PTR, &vec);
-    if (!o->open(name, spec)) return ps_error_set(err, PS_ERR_INTERNAL, nullptr, "encoder: %s", o->geterror().c_str());
-    bool ok;
-    if (channels == 4) {
+    bool ok = o->open(path, spec);
+    if (ok && channels == 4) {
         ok = o->write_image(TypeDesc::UINT8, rgba);
-    } else {
+    } else if (ok) {
         // JPEG has no alpha: composite over white, as viewers would show it.
         std::vector<uint8_t> rgb((size_t)w * (size_t)h * 3);
         for (size_t i = 0; i < (size_t)w * (size_t)h; i++) {
@@ -94,7 +113,17 @@ ps_code encode_oiio(const uint8_t *rgba, int w, int h, const image_encode_desc *
         }
         ok = o->write_image(TypeDesc::UINT8, rgb.data());
     }
-    if (!ok || !o->close()) return ps_error_set(err, PS_ERR_INTERNAL, nullptr, "encoder: %s", o->geterror().c_str());
+    ok = o->close() && ok;
+    std::string why = o->geterror();
+    FILE *f = ok ? fopen(path.c_str(), "rb") : nullptr;
+    if (f) {
+        uint8_t buf[1 << 16];
+        size_t n;
+        while ((n = fread(buf, 1, sizeof buf, f)) > 0) out.insert(out.end(), buf, buf + n);
+        fclose(f);
+    }
+    unlink(path.c_str());
+    if (!ok || !f) return ps_error_set(err, PS_ERR_INTERNAL, nullptr, "encoder: %s", why.c_str());
     return PS_OK;
 }
 
@@ -192,6 +221,98 @@ ps_code image_encode(const uint8_t *rgba, int w, int h, const image_encode_desc 
     }
 }
 
+} // extern "C"
+
+namespace {
+
+void put32(std::vector<uint8_t> &v, uint32_t x)
+{
+    v.push_back((uint8_t)(x >> 24)), v.push_back((uint8_t)(x >> 16)), v.push_back((uint8_t)(x >> 8)), v.push_back((uint8_t)x);
+}
+
+uint32_t get32(const uint8_t *p) { return (uint32_t)p[0] << 24 | (uint32_t)p[1] << 16 | (uint32_t)p[2] << 8 | p[3]; }
+
+void chunk(std::vector<uint8_t> &out, const char *type, const uint8_t *data, size_t n)
+{
+    put32(out, (uint32_t)n);
+    size_t at = out.size();
+    out.insert(out.end(), type, type + 4);
+    out.insert(out.end(), data, data + n);
+    uLong crc = crc32(0, out.data() + at, (uInt)(n + 4));
+    put32(out, (uint32_t)crc);
+}
+
+/* The concatenated IDAT payload of one PNG (its compressed image data). */
+bool idat_of(const std::vector<uint8_t> &png, std::vector<uint8_t> &data, std::vector<uint8_t> &ihdr)
+{
+    size_t p = 8;
+    while (p + 12 <= png.size()) {
+        uint32_t n = get32(&png[p]);
+        if (p + 12 + n > png.size()) return false;
+        const char *type = (const char *)&png[p + 4];
+        if (!memcmp(type, "IHDR", 4)) ihdr.assign(&png[p + 8], &png[p + 8] + n);
+        if (!memcmp(type, "IDAT", 4)) data.insert(data.end(), &png[p + 8], &png[p + 8] + n);
+        p += 12 + n;
+    }
+    return !data.empty() && ihdr.size() == 13;
+}
+
+} // namespace
+
+extern "C" {
+
+ps_code image_encode_apng(const uint8_t *const *frames, int nframes, int w, int h, int delay_num, int delay_den,
+                          const image_encode_desc *desc, uint8_t **out, size_t *out_len, ps_error *err)
+{
+    if (nframes < 1) return ps_error_set(err, PS_ERR_INTERNAL, nullptr, "an animation needs a frame");
+    image_encode_desc d = desc ? *desc : image_encode_desc{};
+    d.format = IMAGE_PNG;
+    try {
+        std::vector<uint8_t> apng;
+        static const uint8_t sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+        apng.insert(apng.end(), sig, sig + 8);
+        uint32_t seq = 0;
+        for (int f = 0; f < nframes; f++) {
+            png_sink sink;
+            ps_code rc = encode_png(frames[f], w, h, &d, &sink, err);
+            if (rc != PS_OK) return rc;
+            std::vector<uint8_t> data, ihdr;
+            if (!idat_of(sink.bytes, data, ihdr)) return ps_error_set(err, PS_ERR_INTERNAL, nullptr, "PNG without IDAT");
+            if (f == 0) {
+                chunk(apng, "IHDR", ihdr.data(), ihdr.size());
+                std::vector<uint8_t> actl;
+                put32(actl, (uint32_t)nframes);
+                put32(actl, 0); /* loop forever */
+                chunk(apng, "acTL", actl.data(), actl.size());
+            }
+            std::vector<uint8_t> fctl;
+            put32(fctl, seq++);
+            put32(fctl, (uint32_t)w), put32(fctl, (uint32_t)h), put32(fctl, 0), put32(fctl, 0);
+            fctl.push_back((uint8_t)(delay_num >> 8)), fctl.push_back((uint8_t)delay_num);
+            fctl.push_back((uint8_t)(delay_den >> 8)), fctl.push_back((uint8_t)delay_den);
+            fctl.push_back(0); /* dispose: none */
+            fctl.push_back(0); /* blend: source (frames replace each other) */
+            chunk(apng, "fcTL", fctl.data(), fctl.size());
+            if (f == 0) {
+                chunk(apng, "IDAT", data.data(), data.size());
+            } else {
+                std::vector<uint8_t> fdat;
+                put32(fdat, seq++);
+                fdat.insert(fdat.end(), data.begin(), data.end());
+                chunk(apng, "fdAT", fdat.data(), fdat.size());
+            }
+        }
+        chunk(apng, "IEND", nullptr, 0);
+        *out = static_cast<uint8_t *>(malloc(apng.size()));
+        if (!*out) return ps_error_set(err, PS_ERR_NOMEM, nullptr, "out of memory");
+        memcpy(*out, apng.data(), apng.size());
+        *out_len = apng.size();
+        return PS_OK;
+    } catch (const std::bad_alloc &) {
+        return ps_error_set(err, PS_ERR_NOMEM, nullptr, "out of memory encoding an animation");
+    }
+}
+
 ps_code image_write_file(const char *path, const uint8_t *rgba, int w, int h, const image_encode_desc *desc,
                          ps_error *err)
 {
@@ -224,16 +345,46 @@ ps_code image_read_file(const char *path, uint8_t **out, int *w, int *h, ps_erro
 
 ps_code image_decode(const void *data, size_t len, uint8_t **out, int *w, int *h, ps_error *err)
 {
-    Filesystem::IOMemReader mem(const_cast<void *>(data), len);
-    // Sniff the format from the magic bytes: OpenImageIO picks readers by name.
     const unsigned char *b = static_cast<const unsigned char *>(data);
-    const char *name = "in.png";
-    if (len >= 3 && b[0] == 0xff && b[1] == 0xd8) name = "in.jpg";
-    else if (len >= 4 && ((b[0] == 'I' && b[1] == 'I') || (b[0] == 'M' && b[1] == 'M'))) name = "in.tif";
-    else if (len >= 4 && b[0] == 0x76 && b[1] == 0x2f && b[2] == 0x31 && b[3] == 0x01) name = "in.exr";
-    ImageSpec config;
-    config.attribute("oiio:ioproxy", TypeDesc::PTR, &mem);
-    return decode_into(ImageInput::open(name, &config, &mem), "in memory", out, w, h, err);
+    if (len >= 8 && !png_sig_cmp(b, 0, 8)) {
+        png_image img;
+        memset(&img, 0, sizeof img);
+        img.version = PNG_IMAGE_VERSION;
+        if (!png_image_begin_read_from_memory(&img, data, len))
+            return ps_error_set(err, PS_ERR_UNSUPPORTED, nullptr, "cannot decode PNG: %s", img.message);
+        if (img.width == 0 || img.height == 0 || (unsigned long)img.width * img.height > 8192UL * 8192UL) {
+            png_image_free(&img);
+            return ps_error_set(err, PS_ERR_TOO_LARGE, nullptr, "PNG of %ux%u is out of range", img.width, img.height);
+        }
+        img.format = PNG_FORMAT_RGBA;
+        auto *px = static_cast<uint8_t *>(malloc(PNG_IMAGE_SIZE(img)));
+        if (!px) {
+            png_image_free(&img);
+            return ps_error_set(err, PS_ERR_NOMEM, nullptr, "out of memory");
+        }
+        if (!png_image_finish_read(&img, nullptr, px, 0, nullptr)) {
+            free(px);
+            return ps_error_set(err, PS_ERR_UNSUPPORTED, nullptr, "cannot decode PNG: %s", img.message);
+        }
+        *out = px;
+        *w = (int)img.width;
+        *h = (int)img.height;
+        return PS_OK;
+    }
+    const char *ext = nullptr;
+    if (len >= 3 && b[0] == 0xff && b[1] == 0xd8) ext = ".jpg";
+    else if (len >= 4 && ((b[0] == 'I' && b[1] == 'I') || (b[0] == 'M' && b[1] == 'M'))) ext = ".tif";
+    else if (len >= 4 && b[0] == 0x76 && b[1] == 0x2f && b[2] == 0x31 && b[3] == 0x01) ext = ".exr";
+    if (!ext) return ps_error_set(err, PS_ERR_UNSUPPORTED, nullptr, "unknown image format (PNG, JPEG, TIFF or EXR)");
+    std::string path;
+    if (!temp_path(ext, path)) return ps_error_set(err, PS_ERR_IO, nullptr, "no temporary file: %s", strerror(errno));
+    FILE *f = fopen(path.c_str(), "wb");
+    bool ok = f && fwrite(data, 1, len, f) == len;
+    if (f) ok = fclose(f) == 0 && ok;
+    ps_code rc = ok ? decode_into(ImageInput::open(path), "in memory", out, w, h, err)
+                    : ps_error_set(err, PS_ERR_IO, nullptr, "cannot write a temporary file");
+    unlink(path.c_str());
+    return rc;
 }
 
 } // extern "C"

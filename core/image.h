@@ -55,6 +55,13 @@ ps_code image_write_file(const char *path, const uint8_t *rgba, int w, int h,
  * *out). Greyscale images fill RGB with the grey value. */
 ps_code image_read_file(const char *path, uint8_t **out, int *w, int *h, ps_error *err);
 
+/* Encodes nframes frames of w*h RGBA8 pixels as one animated PNG (APNG: every browser
+ * shows it in an <img>, and viewers without APNG show the first frame), each frame
+ * shown for delay_num/delay_den seconds, looping forever. Frames replace each other
+ * (blend op SOURCE). Output as image_encode. */
+ps_code image_encode_apng(const uint8_t *const *frames, int nframes, int w, int h, int delay_num, int delay_den,
+                          const image_encode_desc *desc, uint8_t **out, size_t *out_len, ps_error *err);
+
 /* Decodes encoded bytes in memory (PNG at least) into malloc'd RGBA8. */
 ps_code image_decode(const void *data, size_t len, uint8_t **out, int *w, int *h, ps_error *err);
 

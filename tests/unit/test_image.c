@@ -1,0 +1,177 @@
+/* test_image.c — the image module: PNG round trips at every compression setting, the
+ * other formats decodable, and the animated PNG's structure (acTL, fcTL/fdAT sequence,
+ * CRCs) with every frame recoverable bit for bit. */
+#include "testutil.h"
+
+#include <stdlib.h>
+#include <string.h>
+#include <zlib.h>
+
+#include "image.h"
+
+static uint8_t *pattern(int w, int h, int seed)
+{
+    uint8_t *p = malloc((size_t)w * h * 4);
+    for (int y = 0; y < h; y++)
+        for (int x = 0; x < w; x++) {
+            uint8_t *q = p + 4 * (y * w + x);
+            q[0] = (uint8_t)(x * 7 + seed), q[1] = (uint8_t)(y * 5 + seed * 3), q[2] = (uint8_t)((x ^ y) + seed);
+            q[3] = (uint8_t)(x + y < 20 ? 0 : 200 + (seed & 31));
+        }
+    return p;
+}
+
+static void test_png_round_trip(void **state)
+{
+    (void)state;
+    const int w = 37, h = 23;
+    uint8_t *px = pattern(w, h, 1);
+    const image_encode_desc descs[] = {{.png_level = 0}, {.png_level = -1}, {.png_level = 9, .png_filter = 1},
+                                       {.png_level = 6}};
+    size_t sizes[4];
+    for (int i = 0; i < 4; i++) {
+        uint8_t *enc = NULL, *dec = NULL;
+        size_t len = 0;
+        int dw, dh;
+        ps_error err = {0};
+        assert_int_equal(image_encode(px, w, h, &descs[i], &enc, &len, &err), PS_OK);
+        assert_true(len > 8 && !memcmp(enc, "\x89PNG", 4));
+        assert_int_equal(image_decode(enc, len, &dec, &dw, &dh, &err), PS_OK);
+        assert_int_equal(dw, w);
+        assert_int_equal(dh, h);
+        assert_memory_equal(dec, px, (size_t)w * h * 4); /* lossless, straight alpha kept */
+        sizes[i] = len;
+        free(enc);
+        free(dec);
+    }
+    assert_true(sizes[1] > sizes[2]); /* "store" is larger than level 9 */
+    free(px);
+}
+
+static void test_other_formats(void **state)
+{
+    (void)state;
+    const int w = 16, h = 12;
+    uint8_t *px = pattern(w, h, 2);
+    const image_format fmts[] = {IMAGE_JPEG, IMAGE_TIFF, IMAGE_EXR};
+    for (int i = 0; i < 3; i++) {
+        image_encode_desc d = {.format = fmts[i]};
+        uint8_t *enc = NULL, *dec = NULL;
+        size_t len = 0;
+        int dw, dh;
+        ps_error err = {0};
+        if (image_encode(px, w, h, &d, &enc, &len, &err) != PS_OK) fail_msg("format %d: %s", i, err.message);
+        assert_true(len > 16);
+        assert_int_equal(image_decode(enc, len, &dec, &dw, &dh, &err), PS_OK);
+        assert_int_equal(dw, w);
+        assert_int_equal(dh, h);
+        if (fmts[i] == IMAGE_TIFF) assert_memory_equal(dec, px, (size_t)w * h * 4);
+        free(enc);
+        free(dec);
+    }
+    image_format f;
+    assert_true(image_format_from_path("a/b.JPG", &f) == 1 && f == IMAGE_JPEG);
+    assert_true(image_format_from_path("a.b/c", &f) == 1 && f == IMAGE_PNG);
+    assert_true(image_format_from_path("x.gif", &f) == -1);
+    assert_string_equal(image_format_mime(IMAGE_EXR), "image/x-exr");
+    free(px);
+}
+
+static uint32_t be32(const uint8_t *p) { return (uint32_t)p[0] << 24 | (uint32_t)p[1] << 16 | (uint32_t)p[2] << 8 | p[3]; }
+
+static void test_apng_structure(void **state)
+{
+    (void)state;
+    const int w = 20, h = 10, n = 4;
+    uint8_t *frames[4];
+    for (int i = 0; i < n; i++) frames[i] = pattern(w, h, 10 * i);
+    uint8_t *enc = NULL;
+    size_t len = 0;
+    ps_error err = {0};
+    assert_int_equal(image_encode_apng((const uint8_t *const *)frames, n, w, h, 1, 24, NULL, &enc, &len, &err), PS_OK);
+    /* walk the chunks: CRCs, acTL, sequence numbers, one fcTL per frame */
+    size_t p = 8;
+    uint32_t expect_seq = 0;
+    int fctl = 0, actl_frames = -1, idat = 0;
+    uint8_t ihdr[13];
+    /* each frame's data, to rebuild a still PNG of it */
+    uint8_t *data[4] = {0};
+    size_t dlen[4] = {0};
+    while (p + 12 <= len) {
+        uint32_t cn = be32(enc + p);
+        const uint8_t *type = enc + p + 4, *body = enc + p + 8;
+        assert_true(p + 12 + cn <= len);
+        assert_int_equal(be32(body + cn), (uint32_t)crc32(0, type, cn + 4));
+        if (!memcmp(type, "IHDR", 4)) memcpy(ihdr, body, 13);
+        if (!memcmp(type, "acTL", 4)) actl_frames = (int)be32(body);
+        if (!memcmp(type, "fcTL", 4)) {
+            assert_int_equal(be32(body), expect_seq++);
+            assert_int_equal(be32(body + 4), w);
+            assert_int_equal(body[20] << 8 | body[21], 1);
+            assert_int_equal(body[22] << 8 | body[23], 24);
+            fctl++;
+        }
+        if (!memcmp(type, "IDAT", 4) || !memcmp(type, "fdAT", 4)) {
+            int f = fctl - 1;
+            const uint8_t *d = body;
+            size_t dn = cn;
+            if (!memcmp(type, "fdAT", 4)) {
+                assert_int_equal(be32(body), expect_seq++);
+                d += 4, dn -= 4;
+            } else {
+                idat++;
+            }
+            data[f] = realloc(data[f], dlen[f] + dn);
+            memcpy(data[f] + dlen[f], d, dn);
+            dlen[f] += dn;
+        }
+        p += 12 + cn;
+    }
+    assert_int_equal(actl_frames, n);
+    assert_int_equal(fctl, n);
+    assert_int_equal(idat, 1);
+    /* every frame, rewrapped as a still PNG, decodes to its own pixels */
+    for (int f = 0; f < n; f++) {
+        size_t sl = 8 + 25 + 12 + dlen[f] + 12;
+        uint8_t *still = malloc(sl), *q = still;
+        memcpy(q, "\x89PNG\r\n\x1a\n", 8), q += 8;
+        uint8_t hdr[21] = {0, 0, 0, 13, 'I', 'H', 'D', 'R'};
+        memcpy(hdr + 8, ihdr, 13);
+        uint32_t c = (uint32_t)crc32(0, hdr + 4, 17);
+        memcpy(q, hdr, 21), q += 21;
+        *q++ = (uint8_t)(c >> 24), *q++ = (uint8_t)(c >> 16), *q++ = (uint8_t)(c >> 8), *q++ = (uint8_t)c;
+        uint32_t dn = (uint32_t)dlen[f];
+        *q++ = (uint8_t)(dn >> 24), *q++ = (uint8_t)(dn >> 16), *q++ = (uint8_t)(dn >> 8), *q++ = (uint8_t)dn;
+        memcpy(q, "IDAT", 4);
+        memcpy(q + 4, data[f], dn);
+        c = (uint32_t)crc32(0, q, dn + 4);
+        q += 4 + dn;
+        *q++ = (uint8_t)(c >> 24), *q++ = (uint8_t)(c >> 16), *q++ = (uint8_t)(c >> 8), *q++ = (uint8_t)c;
+        memcpy(q, "\0\0\0\0IEND\xae\x42\x60\x82", 12);
+        uint8_t *dec = NULL;
+        int dw, dh;
+        assert_int_equal(image_decode(still, sl, &dec, &dw, &dh, &err), PS_OK);
+        assert_memory_equal(dec, frames[f], (size_t)w * h * 4);
+        free(dec);
+        free(still);
+        free(data[f]);
+    }
+    /* a viewer without APNG support shows the first frame */
+    uint8_t *first = NULL;
+    int dw, dh;
+    assert_int_equal(image_decode(enc, len, &first, &dw, &dh, &err), PS_OK);
+    assert_memory_equal(first, frames[0], (size_t)w * h * 4);
+    free(first);
+    free(enc);
+    for (int i = 0; i < n; i++) free(frames[i]);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_png_round_trip),
+        cmocka_unit_test(test_other_formats),
+        cmocka_unit_test(test_apng_structure),
+    };
+    return cmocka_run_group_tests_name("image", tests, NULL, NULL);
+}
