@@ -6,8 +6,8 @@
  * Tolerance: per channel |difference| <= 6/255 on all but 0.1% of the pixels, and a mean
  * absolute difference below 0.5/255: room for a different Mesa build's rounding, not for
  * a changed model. On failure the render and an amplified difference image are written
- * to $PS_TEST_OUT/golden/. PS_UPDATE_GOLDEN=1 rewrites the references instead (review
- * them before committing). */
+ * to $PS_TEST_OUT/golden/. PS_UPDATE_GOLDEN=1 rewrites the references instead, or a
+ * comma-separated list of labels only those (review them before committing). */
 #include "testutil.h"
 
 #include <dirent.h>
@@ -57,8 +57,17 @@ static int check_one(const char *json_path, const char *png_path, const char *la
     uint8_t *px = NULL;
     if (render_frame(rc, &s, m, s.mesh, NULL, &px, NULL, &err) != PS_OK) fail_msg("%s: %s", json_path, err.message);
     mesh_free(m);
+    /* PS_UPDATE_GOLDEN=1 rewrites every reference; a comma-separated list of labels
+     * (e.g. "knot-anisotropic,preset-gold") rewrites only those. */
     const char *update = getenv("PS_UPDATE_GOLDEN");
-    if (update && !strcmp(update, "1")) {
+    int rewrite = 0;
+    if (update && !strcmp(update, "1")) rewrite = 1;
+    else if (update) {
+        size_t ll = strlen(label);
+        for (const char *p = update; (p = strstr(p, label)) != NULL; p += ll)
+            if ((p == update || p[-1] == ',') && (p[ll] == ',' || p[ll] == 0)) rewrite = 1;
+    }
+    if (rewrite) {
         if (image_write_file(png_path, px, s.width, s.height, NULL, &err) != PS_OK) fail_msg("%s", err.message);
         print_message("  updated %s\n", png_path);
         free(px);
