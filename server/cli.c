@@ -3,9 +3,11 @@
  * context, encode, write the file. Errors go to stderr with a non-zero exit; a bad style
  * never produces an output file (the image is written last, through a temporary file). */
 #include <errno.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "commands.h"
 #include "gl_backend.h"
@@ -68,23 +70,59 @@ static int parse_int_arg(const char *flag, const char *v, int lo, int hi, int *o
     return 1;
 }
 
+/* "FROM:TO:FPS": times FROM, FROM + 1/FPS, ... up to TO inclusive. */
+static int parse_frames(const char *v, double *from, double *to, double *fps)
+{
+    char *end;
+    *from = strtod(v, &end);
+    if (end == v || *end != ':') return 0;
+    const char *p = end + 1;
+    *to = strtod(p, &end);
+    if (end == p || *end != ':') return 0;
+    p = end + 1;
+    *fps = strtod(p, &end);
+    if (end == p || *end || !isfinite(*from) || !isfinite(*to) || !(*fps > 0 && *fps <= 240) || *to < *from)
+        return 0;
+    return (*to - *from) * *fps < 100000;
+}
+
+/* The file of frame i: OUT with a printf-style %d (e.g. out-%04d.png) gets i; otherwise
+ * "-NNNN" goes before the extension (out.png -> out-0000.png). */
+static void frame_path(const char *out, int i, char *buf, size_t n)
+{
+    const char *pct = strchr(out, '%');
+    if (pct && strspn(pct + 1, "0123456789") < 4 && pct[1 + strspn(pct + 1, "0123456789")] == 'd' &&
+        !strchr(pct + 1, '%')) {
+        snprintf(buf, n, out, i);
+        return;
+    }
+    const char *dot = strrchr(out, '.'), *slash = strrchr(out, '/');
+    if (!dot || (slash && dot < slash)) dot = out + strlen(out);
+    snprintf(buf, n, "%.*s-%04d%s", (int)(dot - out), out, i, dot);
+}
+
 int cli_render(int argc, char **argv)
 {
     const char *in = NULL, *out = NULL, *mesh_dir = NULL;
     gl_backend_desc bd = {0};
-    int width = 0, height = 0, level = 0;
+    int width = 0, height = 0, level = 0, frames = 0;
+    double f_from = 0, f_to = 0, f_fps = 0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
             printf("usage: primshade render STYLE.json -o OUT.png [--backend auto|egl|osmesa]\n"
                    "                        [--width W --height H] [--mesh-dir DIR] [--png-level 0..9]\n"
+                   "                        [--frames FROM:TO:FPS]\n"
                    "STYLE.json may be - for standard input. OUT's extension picks the format\n"
-                   "(.png, .jpg, .tif, .exr).\n");
+                   "(.png, .jpg, .tif, .exr). --frames renders the style's keyframes at the times\n"
+                   "FROM, FROM+1/FPS, ... TO (seconds) into numbered files: OUT may hold a %%04d,\n"
+                   "otherwise -NNNN goes before its extension.\n");
             return 0;
         }
         if ((!strcmp(a, "-o") || !strcmp(a, "--output") || !strcmp(a, "--backend") || !strcmp(a, "--width") ||
-             !strcmp(a, "--height") || !strcmp(a, "--mesh-dir") || !strcmp(a, "--png-level")) && !v) {
+             !strcmp(a, "--height") || !strcmp(a, "--mesh-dir") || !strcmp(a, "--png-level") ||
+             !strcmp(a, "--frames")) && !v) {
             fprintf(stderr, "primshade: %s needs a value\n", a);
             return 2;
         }
@@ -100,6 +138,13 @@ int cli_render(int argc, char **argv)
             if (!parse_int_arg(a, argv[++i], 1, STYLE_MAX_DIM, &height)) return 2;
         } else if (!strcmp(a, "--png-level")) {
             if (!parse_int_arg(a, argv[++i], 0, 9, &level)) return 2;
+        } else if (!strcmp(a, "--frames")) {
+            if (!parse_frames(argv[++i], &f_from, &f_to, &f_fps)) {
+                fprintf(stderr, "primshade: --frames must be FROM:TO:FPS (seconds, TO >= FROM, 0 < FPS <= 240), got \"%s\"\n",
+                        argv[i]);
+                return 2;
+            }
+            frames = (int)floor((f_to - f_from) * f_fps + 1e-9) + 1;
         } else if (!strcmp(a, "--mesh-dir")) mesh_dir = argv[++i];
         else if (a[0] == '-' && a[1]) {
             fprintf(stderr, "primshade: unknown option %s (see primshade render --help)\n", a);
@@ -121,15 +166,21 @@ int cli_render(int argc, char **argv)
     }
     if (level == 0 && ed.format == IMAGE_PNG) ed.png_level = 0; /* the default */
 
-    style s;
-    if (load_style(in, &s)) return 1;
-    if (width) s.width = width;
-    if (height) s.height = height;
+    style *sp = malloc(sizeof *sp); /* large (variations): not on the stack */
+    if (!sp || load_style(in, sp)) {
+        free(sp);
+        return 1;
+    }
+    if (width) sp->width = width;
+    if (height) sp->height = height;
 
     ps_error err = {0};
     meshref_desc md = {.mesh_dir = mesh_dir};
-    mesh *m = meshref_resolve(s.mesh, &md, &err);
-    if (!m) return print_error(in, &err);
+    mesh *m = meshref_resolve(sp->mesh, &md, &err);
+    if (!m) {
+        free(sp);
+        return print_error(in, &err);
+    }
 
     int rc = 1;
     uint8_t *px = NULL;
@@ -144,16 +195,39 @@ int cli_render(int argc, char **argv)
         print_error("renderer", &err);
         goto done;
     }
-    if (render_frame(r, &s, m, NULL, NULL, &px, NULL, &err) != PS_OK) {
-        print_error("render", &err);
-        goto done;
-    }
-    if (image_write_file(out, px, s.width, s.height, &ed, &err) != PS_OK) {
-        print_error(out, &err);
-        goto done;
+    if (!frames) {
+        if (render_frame(r, sp, m, "mesh", NULL, &px, NULL, &err) != PS_OK) {
+            print_error("render", &err);
+            goto done;
+        }
+        if (image_write_file(out, px, sp->width, sp->height, &ed, &err) != PS_OK) {
+            print_error(out, &err);
+            goto done;
+        }
+    } else {
+        int tty = isatty(2);
+        for (int f = 0; f < frames; f++) {
+            char path[4096];
+            frame_path(out, f, path, sizeof path);
+            sp->time = (float)(f_from + f / f_fps);
+            free(px);
+            px = NULL;
+            if (render_frame(r, sp, m, "mesh", NULL, &px, NULL, &err) != PS_OK) {
+                print_error("render", &err);
+                goto done;
+            }
+            if (image_write_file(path, px, sp->width, sp->height, &ed, &err) != PS_OK) {
+                print_error(path, &err);
+                goto done;
+            }
+            if (tty) fprintf(stderr, "\rframe %d/%d  t = %.3f s  %s", f + 1, frames, sp->time, path);
+            else fprintf(stderr, "frame %d/%d t=%.3f %s\n", f + 1, frames, sp->time, path);
+        }
+        if (tty) fprintf(stderr, "\n");
     }
     rc = 0;
 done:
+    free(sp);
     free(px);
     render_destroy(r);
     gl_backend_close(ctx);

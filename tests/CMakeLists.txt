@@ -1,6 +1,7 @@
 # The test suite, in tiers (all run by ctest; none skipped by default):
 #   unit/    cmocka tests of one core module each (test_<module>.c)
 #   render/  cmocka tests that render on real GL contexts (EGL and OSMesa)
+#   cli/     black-box tests of the one-shot CLI (python3 stdlib unittest)
 #   http/    black-box tests of the real daemon on a free port (python3 stdlib unittest)
 #   web/     the editor in real Chromium through playwright-core (node:test)
 #   deploy/  checks of the deployment files
@@ -35,7 +36,7 @@ endforeach()
 
 # Script tiers: python3 (Debian's, for python3-yaml) and node.
 find_program(NODE node)
-foreach(tier http deploy)
+foreach(tier cli http deploy)
   file(GLOB tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${tier}/test_*.py)
   foreach(src ${tests})
     get_filename_component(name ${src} NAME_WE)
