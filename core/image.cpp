@@ -127,6 +127,18 @@ ps_code encode_oiio(const uint8_t *rgba, int w, int h, const image_encode_desc *
     return PS_OK;
 }
 
+/* OpenImageIO premultiplies ("associates") alpha on read unless told not to; the image
+ * module's contract is straight alpha. */
+const ImageSpec &straight_alpha()
+{
+    static const ImageSpec config = [] {
+        ImageSpec c;
+        c.attribute("oiio:UnassociatedAlpha", 1);
+        return c;
+    }();
+    return config;
+}
+
 ps_code decode_into(std::unique_ptr<ImageInput> in, const char *what, uint8_t **out, int *w, int *h, ps_error *err)
 {
     if (!in) return ps_error_set(err, PS_ERR_UNSUPPORTED, nullptr, "cannot read image %s: %s", what, OIIO::geterror().c_str());
@@ -340,7 +352,7 @@ ps_code image_write_file(const char *path, const uint8_t *rgba, int w, int h, co
 ps_code image_read_file(const char *path, uint8_t **out, int *w, int *h, ps_error *err)
 {
     if (access(path, R_OK) != 0) return ps_error_set(err, PS_ERR_NOT_FOUND, nullptr, "image %s not found", path);
-    return decode_into(ImageInput::open(path), path, out, w, h, err);
+    return decode_into(ImageInput::open(path, &straight_alpha()), path, out, w, h, err);
 }
 
 ps_code image_decode(const void *data, size_t len, uint8_t **out, int *w, int *h, ps_error *err)
@@ -381,7 +393,7 @@ ps_code image_decode(const void *data, size_t len, uint8_t **out, int *w, int *h
     FILE *f = fopen(path.c_str(), "wb");
     bool ok = f && fwrite(data, 1, len, f) == len;
     if (f) ok = fclose(f) == 0 && ok;
-    ps_code rc = ok ? decode_into(ImageInput::open(path), "in memory", out, w, h, err)
+    ps_code rc = ok ? decode_into(ImageInput::open(path, &straight_alpha()), "in memory", out, w, h, err)
                     : ps_error_set(err, PS_ERR_IO, nullptr, "cannot write a temporary file");
     unlink(path.c_str());
     return rc;

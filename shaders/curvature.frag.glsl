@@ -4,9 +4,10 @@
 //     kappa = ( d n_x / d x + d n_y / d y ) / 2
 // with x, y in OUTPUT pixels, so kappa = 1/r for a sphere whose radius is r pixels on
 // screen: positive on convex parts, negative on concave ones, larger as an object gets
-// smaller on screen (the paper's automatic level of detail). Central differences at a
-// half-width of u_stride samples; one-sided across depth discontinuities and the
-// silhouette, 0 where neither side is on the same surface.
+// smaller on screen (the paper's automatic level of detail). The derivatives are
+// least-squares slopes over a half-width of u_stride samples (see deriv); one-sided
+// across depth discontinuities and the silhouette, 0 where no neighbour is on the same
+// surface.
 uniform sampler2D u_normal;
 uniform sampler2D u_position;
 uniform int u_stride;        // samples (curvature.scale * antialias, at least 1)
@@ -21,20 +22,30 @@ bool same_surface(vec4 pc, vec4 pn)
     return abs(d.z) <= 3.0 * length(d.xy) + 1e-6;
 }
 
+// The slope of one normal component along dir, per output pixel: a least-squares line
+// through the centre sample and the same-surface samples at offsets k = +-1..+-K (in
+// steps so that K steps span u_stride samples). Central differences at a single offset
+// would decouple even and odd samples (a checkerboard in kappa wherever the normal field
+// is only piecewise smooth, as over a tessellated mesh); the fit couples them, and takes
+// the one-sided slope by itself across a discontinuity.
 float deriv(ivec2 c, ivec2 dir, int comp, vec4 pc, vec3 nc)
 {
     ivec2 sz = textureSize(u_normal, 0);
-    ivec2 a = clamp(c + dir * u_stride, ivec2(0), sz - 1);
-    ivec2 b = clamp(c - dir * u_stride, ivec2(0), sz - 1);
-    vec4 pa = texelFetch(u_position, a, 0), pb = texelFetch(u_position, b, 0);
-    bool oka = a != c && same_surface(pc, pa), okb = b != c && same_surface(pc, pb);
-    float na = texelFetch(u_normal, a, 0)[comp], nb = texelFetch(u_normal, b, 0)[comp];
-    float dist_a = float(abs(a - c).x + abs(a - c).y) / u_samples_per_pixel;
-    float dist_b = float(abs(b - c).x + abs(b - c).y) / u_samples_per_pixel;
-    if (oka && okb) return (na - nb) / (dist_a + dist_b);
-    if (oka) return (na - nc[comp]) / dist_a;
-    if (okb) return (nc[comp] - nb) / dist_b;
-    return 0.0;
+    int taps = min(u_stride, 8);
+    float step_ = float(u_stride) / float(taps);
+    float num = 0.0, den = 0.0;
+    for (int j = -taps; j <= taps; j++) {
+        if (j == 0) continue;
+        int k = int(floor(float(j) * step_ + 0.5));
+        ivec2 q = c + dir * k;
+        if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, sz))) continue;
+        vec4 pq = texelFetch(u_position, q, 0);
+        if (!same_surface(pc, pq)) continue;
+        float x = float(k) / u_samples_per_pixel;   // output pixels
+        num += x * (texelFetch(u_normal, q, 0)[comp] - nc[comp]);
+        den += x * x;
+    }
+    return den > 0.0 ? num / den : 0.0;
 }
 
 void main()

@@ -15,6 +15,12 @@ void main()
 {
     vec3 n = normalize(v_normal);
     if (!gl_FrontFacing) n = -n;
+    // Back faces lose depth ties: near a closed mesh's silhouette the front and back
+    // surfaces meet at almost the same depth, and a back face winning a sample there
+    // would shade with its (flipped) normal: stray lit samples against a back light.
+    // A slope-scaled bias, as glPolygonOffset would give, for back faces only.
+    float bias = gl_FrontFacing ? 0.0 : 2.0 * fwidth(gl_FragCoord.z) + 1e-6;
+    gl_FragDepth = min(gl_FragCoord.z + bias, 1.0);
     vec3 t = v_tangent.xyz;
     float has_t = 0.0;
     if (v_tangent.w > 0.5 && dot(t, t) > 1e-12) {

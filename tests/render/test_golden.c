@@ -104,8 +104,10 @@ static int check_one(const char *json_path, const char *png_path, const char *la
     return ok;
 }
 
-static int run_folder(const char *json_dir, const char *prefix)
+static int run_folder(const char *json_dir_in, const char *prefix)
 {
+    char json_dir[1024]; /* a copy: tu_path's buffers rotate under the loop below */
+    snprintf(json_dir, sizeof json_dir, "%s", json_dir_in);
     DIR *d = opendir(json_dir);
     if (!d) fail_msg("cannot open %s", json_dir);
     struct dirent *e;
@@ -113,7 +115,7 @@ static int run_folder(const char *json_dir, const char *prefix)
     while ((e = readdir(d)) != NULL) {
         size_t l = strlen(e->d_name);
         if (l < 6 || strcmp(e->d_name + l - 5, ".json")) continue;
-        char name[256], json_path[1024], png_path[1024];
+        char name[256], json_path[1536], png_path[1536];
         snprintf(name, sizeof name, "%s%.*s", prefix, (int)(l - 5), e->d_name);
         snprintf(json_path, sizeof json_path, "%s/%s", json_dir, e->d_name);
         snprintf(png_path, sizeof png_path, "%s/%s.png", tu_path("PS_SOURCE_DIR", "tests/render/golden"), name);

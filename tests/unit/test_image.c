@@ -3,6 +3,7 @@
  * CRCs) with every frame recoverable bit for bit. */
 #include "testutil.h"
 
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <zlib.h>
@@ -48,6 +49,24 @@ static void test_png_round_trip(void **state)
     free(px);
 }
 
+/* A file on disk decodes with straight alpha too (OpenImageIO would premultiply). */
+static void test_read_file_keeps_straight_alpha(void **state)
+{
+    (void)state;
+    const int w = 8, h = 8;
+    uint8_t *px = pattern(w, h, 3);
+    char path[1024];
+    snprintf(path, sizeof path, "%s/alpha.png", tu_out_dir("image"));
+    ps_error err = {0};
+    assert_int_equal(image_write_file(path, px, w, h, NULL, &err), PS_OK);
+    uint8_t *dec = NULL;
+    int dw, dh;
+    assert_int_equal(image_read_file(path, &dec, &dw, &dh, &err), PS_OK);
+    assert_memory_equal(dec, px, (size_t)w * h * 4);
+    free(dec);
+    free(px);
+}
+
 static void test_other_formats(void **state)
 {
     (void)state;
@@ -65,6 +84,7 @@ static void test_other_formats(void **state)
         assert_int_equal(image_decode(enc, len, &dec, &dw, &dh, &err), PS_OK);
         assert_int_equal(dw, w);
         assert_int_equal(dh, h);
+        /* TIFF is lossless and keeps straight (unassociated) alpha through the decoder */
         if (fmts[i] == IMAGE_TIFF) assert_memory_equal(dec, px, (size_t)w * h * 4);
         free(enc);
         free(dec);
@@ -170,6 +190,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_png_round_trip),
+        cmocka_unit_test(test_read_file_keeps_straight_alpha),
         cmocka_unit_test(test_other_formats),
         cmocka_unit_test(test_apng_structure),
     };
