@@ -1,0 +1,63 @@
+/* test_artifacts.c — regressions of rendering artefacts once seen.
+ *
+ * Back light on a closed mesh: near the silhouette the front and back surfaces meet at
+ * almost the same depth; a back face that wins a sample there shades with its flipped
+ * normal and lights a stray sample on the dark side (seen at pixel (19, 275) of this very
+ * view before back faces got a depth bias). */
+#include "testutil.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "gl_backend.h"
+#include "render.h"
+#include "style.h"
+
+static void test_back_light_silhouette(void **state)
+{
+    (void)state;
+    ps_error err = {0};
+    gl_backend_desc bd = {.kind = GL_BACKEND_EGL};
+    gl_context *ctx = gl_backend_open(&bd, &err);
+    if (!ctx) fail_msg("EGL: %s", err.message);
+    render_ctx *r = render_create(ctx, NULL, &err);
+    assert_non_null(r);
+    const char *meshes[] = {"sphere", "blob"};
+    for (int k = 0; k < 2; k++) {
+        char json[512];
+        snprintf(json, sizeof json,
+                 "{\"mesh\": \"builtin:%s\", \"width\": 384, \"height\": 384, \"background\": \"#000000\","
+                 "\"camera\": {\"elevation\": 10}, \"lights\": [{\"direction\": [0.75, 0.2, -0.65], \"space\": \"world\"}],"
+                 "\"layers\": [{\"extent\": 89, \"falloff\": 0, \"cutoff\": 0, \"color\": \"#ffffff\"}]}",
+                 meshes[k]);
+        style *s = malloc(sizeof *s);
+        assert_int_equal(style_parse(json, strlen(json), NULL, s, &err), PS_OK);
+        mesh *m = mesh_builtin(meshes[k], 0, &err);
+        uint8_t *px = NULL;
+        assert_int_equal(render_frame(r, s, m, s->mesh, NULL, &px, NULL, &err), PS_OK);
+        /* The light comes from the right and behind: the left third of the image is the
+         * dark side, silhouette included, and must have no lit sample at all. */
+        int stray = 0;
+        for (int y = 0; y < 384; y++)
+            for (int x = 0; x < 128; x++) stray += px[4 * (y * 384 + x)] > 8;
+        print_message("  %s: %d stray lit pixels on the dark side\n", meshes[k], stray);
+        assert_int_equal(stray, 0);
+        /* and the lit side is lit */
+        int lit = 0;
+        for (int y = 0; y < 384; y++)
+            for (int x = 256; x < 384; x++) lit += px[4 * (y * 384 + x)] > 200;
+        assert_true(lit > 500);
+        free(px);
+        mesh_free(m);
+        free(s);
+    }
+    render_destroy(r);
+    gl_backend_close(ctx);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {cmocka_unit_test(test_back_light_silhouette)};
+    return cmocka_run_group_tests_name("artifacts", tests, NULL, NULL);
+}
