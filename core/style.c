@@ -1350,51 +1350,62 @@ static json_t *map_of(sj_build *b, json_t *o, const style *s, const style_map *m
     return o;
 }
 
-/* A numeric field: its number, or its variation object. */
-static json_t *param_of(sj_build *b, const style *s, float value, const style_vary *v)
+/* A read-only view of a variation's arrays (numbers and colours differ only in the value
+ * type and the strides), so that one writer serves both. */
+typedef struct vary_view {
+    style_vary_kind kind;
+    style_interp interp;
+    int nkeys;
+    const float *times; int time_stride;
+    const float *values; int value_stride;
+    const style_map *map;
+    const float *to; int to_stride;
+    json_t *(*value_of)(const float *v);
+} vary_view;
+
+static json_t *real_at(const float *v) { return real_of(*v); }
+static json_t *color_at(const float *v) { return color_of(v); }
+
+static json_t *vary_of(sj_build *b, const style *s, const vary_view *v)
 {
-    if (v->kind == STYLE_VARY_NONE) return real_of(value);
     json_t *o = json_object();
     if (!o) return NULL;
     if (v->kind == STYLE_VARY_KEYS) {
         json_t *keys = json_array();
-        for (int i = 0; keys && i < v->nkeys && i < STYLE_MAX_KEYS; i++) {
+        for (int i = 0; keys && i < v->nkeys; i++) {
             json_t *k = json_array();
-            if (k) push(b, k, real_of(v->keys[i][0])), push(b, k, real_of(v->keys[i][1]));
+            if (k) {
+                push(b, k, real_of(v->times[(size_t)i * (size_t)v->time_stride]));
+                push(b, k, v->value_of(v->values + (size_t)i * (size_t)v->value_stride));
+            }
             push(b, keys, k);
         }
         put(b, o, "keys", keys);
         put(b, o, "interp", json_string(name_of(interp_names, 3, (int)v->interp)));
         return o;
     }
-    map_of(b, o, s, &v->map);
+    map_of(b, o, s, v->map);
     json_t *to = json_array();
-    if (to) push(b, to, real_of(v->to[0])), push(b, to, real_of(v->to[1]));
+    if (to) push(b, to, v->value_of(v->to)), push(b, to, v->value_of(v->to + v->to_stride));
     put(b, o, "to", to);
     return o;
+}
+
+/* A numeric field: its number, or its variation object. */
+static json_t *param_of(sj_build *b, const style *s, float value, const style_vary *v)
+{
+    if (v->kind == STYLE_VARY_NONE) return real_of(value);
+    int n = v->nkeys < STYLE_MAX_KEYS ? v->nkeys : STYLE_MAX_KEYS;
+    vary_view w = {v->kind, v->interp, n, &v->keys[0][0], 2, &v->keys[0][1], 2, &v->map, v->to, 1, real_at};
+    return vary_of(b, s, &w);
 }
 
 static json_t *color_any_of(sj_build *b, const style *s, const float rgba[4], const style_color_vary *v)
 {
     if (v->kind == STYLE_VARY_NONE) return color_of(rgba);
-    json_t *o = json_object();
-    if (!o) return NULL;
-    if (v->kind == STYLE_VARY_KEYS) {
-        json_t *keys = json_array();
-        for (int i = 0; keys && i < v->nkeys && i < STYLE_MAX_COLOR_KEYS; i++) {
-            json_t *k = json_array();
-            if (k) push(b, k, real_of(v->t[i])), push(b, k, color_of(v->rgba[i]));
-            push(b, keys, k);
-        }
-        put(b, o, "keys", keys);
-        put(b, o, "interp", json_string(name_of(interp_names, 3, (int)v->interp)));
-        return o;
-    }
-    map_of(b, o, s, &v->map);
-    json_t *to = json_array();
-    if (to) push(b, to, color_of(v->to[0])), push(b, to, color_of(v->to[1]));
-    put(b, o, "to", to);
-    return o;
+    int n = v->nkeys < STYLE_MAX_COLOR_KEYS ? v->nkeys : STYLE_MAX_COLOR_KEYS;
+    vary_view w = {v->kind, v->interp, n, v->t, 1, &v->rgba[0][0], 4, &v->map, &v->to[0][0], 4, color_at};
+    return vary_of(b, s, &w);
 }
 
 static json_t *ramp_of(sj_build *b, const style *s, const style_stop *stops, int n)
@@ -1511,40 +1522,38 @@ char *style_to_json(const style *s)
  */
 static double smooth01(double t) { return t * t * (3 - 2 * t); }
 
+/* The segment of a key list at time t: the index i of its first key and the weight w of
+ * key i + 1 (interp applied); at or beyond the ends, the end key's index and w = 0.
+ * times[k * stride] are increasing. */
+static int key_segment(const float *times, int stride, int n, style_interp interp, double t, double *w)
+{
+    *w = 0;
+    if (n <= 1 || t <= times[0]) return 0;
+    if (t >= times[(size_t)(n - 1) * (size_t)stride]) return n - 1;
+    int i = 0;
+    while (i + 1 < n && times[(size_t)(i + 1) * (size_t)stride] <= t) i++;
+    double t0 = times[(size_t)i * (size_t)stride], t1 = times[(size_t)(i + 1) * (size_t)stride];
+    double x = (t - t0) / (t1 - t0);
+    *w = interp == STYLE_INTERP_STEP ? 0 : interp == STYLE_INTERP_SMOOTH ? smooth01(x) : x;
+    return i;
+}
+
 float style_keys_eval(const style_vary *v, double t)
 {
-    int n = v->nkeys;
-    if (n <= 0) return 0.0f;
-    if (t <= v->keys[0][0]) return v->keys[0][1];
-    if (t >= v->keys[n - 1][0]) return v->keys[n - 1][1];
-    int i = 0;
-    while (i + 1 < n && v->keys[i + 1][0] <= t) i++;
-    double t0 = v->keys[i][0], t1 = v->keys[i + 1][0];
-    double a = v->keys[i][1], b = v->keys[i + 1][1];
-    double w = (t - t0) / (t1 - t0);
-    if (v->interp == STYLE_INTERP_STEP) return (float)a;
-    if (v->interp == STYLE_INTERP_SMOOTH) w = smooth01(w);
-    return (float)(a + (b - a) * w);
+    if (v->nkeys <= 0) return 0.0f;
+    double w;
+    int i = key_segment(&v->keys[0][0], 2, v->nkeys, v->interp, t, &w);
+    if (w == 0) return v->keys[i][1];
+    return (float)(v->keys[i][1] + (v->keys[i + 1][1] - v->keys[i][1]) * w);
 }
 
 static void color_keys_eval(const style_color_vary *v, double t, float out[4])
 {
-    int n = v->nkeys;
-    if (n <= 0) return;
-    if (t <= v->t[0]) {
-        memcpy(out, v->rgba[0], 4 * sizeof(float));
-        return;
-    }
-    if (t >= v->t[n - 1]) {
-        memcpy(out, v->rgba[n - 1], 4 * sizeof(float));
-        return;
-    }
-    int i = 0;
-    while (i + 1 < n && v->t[i + 1] <= t) i++;
-    double w = (t - v->t[i]) / (v->t[i + 1] - v->t[i]);
-    if (v->interp == STYLE_INTERP_STEP) w = 0;
-    if (v->interp == STYLE_INTERP_SMOOTH) w = smooth01(w);
-    for (int k = 0; k < 4; k++) out[k] = (float)(v->rgba[i][k] + (v->rgba[i + 1][k] - v->rgba[i][k]) * w);
+    if (v->nkeys <= 0) return;
+    double w;
+    int i = key_segment(v->t, 1, v->nkeys, v->interp, t, &w);
+    for (int k = 0; k < 4; k++)
+        out[k] = w == 0 ? v->rgba[i][k] : (float)(v->rgba[i][k] + (v->rgba[i + 1][k] - v->rgba[i][k]) * w);
 }
 
 double style_map_weight(const style_map *m, double q)

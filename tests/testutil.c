@@ -125,3 +125,19 @@ mesh *tu_load_bunny(void)
     mesh_compute_bounds(m);
     return m;
 }
+
+void tu_open_renderer(gl_backend_kind kind, gl_context **ctx, render_ctx **r)
+{
+    ps_error err = {0};
+    gl_backend_desc bd = {.kind = kind};
+    *ctx = gl_backend_open(&bd, &err);
+    if (!*ctx) fail_msg("cannot open GL backend %d: %s", (int)kind, err.message);
+    *r = render_create(*ctx, NULL, &err);
+    if (!*r) fail_msg("render_create: %s", err.message);
+}
+
+void tu_close_renderer(gl_context *ctx, render_ctx *r)
+{
+    render_destroy(r);
+    gl_backend_close(ctx);
+}

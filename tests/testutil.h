@@ -11,7 +11,9 @@
 #include <stdint.h>
 #include <cmocka.h>
 
+#include "gl_backend.h"
 #include "mesh.h"
+#include "render.h"
 
 /* getenv(name), failing the test when it is unset. */
 const char *tu_env(const char *name);
@@ -21,6 +23,11 @@ const char *tu_path(const char *env_name, const char *rel);
 char *tu_read_file(const char *path, size_t *len);
 /* Makes the output folder $PS_TEST_OUT/<sub> and returns its path (static buffer). */
 const char *tu_out_dir(const char *sub);
+/* Opens a GL context of the given backend and a renderer on it; fails the test (with the
+ * backend's message) when either cannot be made. tu_close_renderer frees both. */
+void tu_open_renderer(gl_backend_kind kind, gl_context **ctx, render_ctx **r);
+void tu_close_renderer(gl_context *ctx, render_ctx *r);
+
 /* The low-resolution Stanford bunny of the npm package `bunny` as a mesh (normals
  * computed by area-weighted averaging); fails the test if it cannot be read. */
 mesh *tu_load_bunny(void);

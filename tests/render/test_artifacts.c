@@ -18,11 +18,9 @@ static void test_back_light_silhouette(void **state)
 {
     (void)state;
     ps_error err = {0};
-    gl_backend_desc bd = {.kind = GL_BACKEND_EGL};
-    gl_context *ctx = gl_backend_open(&bd, &err);
-    if (!ctx) fail_msg("EGL: %s", err.message);
-    render_ctx *r = render_create(ctx, NULL, &err);
-    assert_non_null(r);
+    gl_context *ctx;
+    render_ctx *r;
+    tu_open_renderer(GL_BACKEND_EGL, &ctx, &r);
     const char *meshes[] = {"sphere", "blob"};
     for (int k = 0; k < 2; k++) {
         char json[512];
@@ -52,8 +50,7 @@ static void test_back_light_silhouette(void **state)
         mesh_free(m);
         free(s);
     }
-    render_destroy(r);
-    gl_backend_close(ctx);
+    tu_close_renderer(ctx, r);
 }
 
 int main(void)

@@ -26,20 +26,14 @@ static render_ctx *rc;
 static int setup(void **state)
 {
     (void)state;
-    ps_error err = {0};
-    gl_backend_desc bd = {.kind = GL_BACKEND_EGL};
-    ctx = gl_backend_open(&bd, &err);
-    if (!ctx) fail_msg("EGL: %s", err.message);
-    rc = render_create(ctx, NULL, &err);
-    if (!rc) fail_msg("render_create: %s", err.message);
+    tu_open_renderer(GL_BACKEND_EGL, &ctx, &rc);
     return 0;
 }
 
 static int teardown(void **state)
 {
     (void)state;
-    render_destroy(rc);
-    gl_backend_close(ctx);
+    tu_close_renderer(ctx, rc);
     return 0;
 }
 

@@ -40,12 +40,8 @@ static int setup(void **state, gl_backend_kind kind)
 {
     fixture *f = calloc(1, sizeof *f);
     ps_error err = {0};
-    gl_backend_desc bd = {.kind = kind};
     f->kind = kind;
-    f->ctx = gl_backend_open(&bd, &err);
-    if (!f->ctx) fail_msg("cannot open backend %d: %s", kind, err.message);
-    f->r = render_create(f->ctx, NULL, &err);
-    if (!f->r) fail_msg("render_create: %s", err.message);
+    tu_open_renderer(kind, &f->ctx, &f->r);
     f->sphere = mesh_builtin("sphere", 0, &err);
     if (!f->sphere) fail_msg("mesh_builtin: %s", err.message);
     *state = f;
@@ -57,8 +53,7 @@ static int setup_osmesa(void **state) { return setup(state, GL_BACKEND_OSMESA); 
 static int teardown(void **state)
 {
     fixture *f = *state;
-    render_destroy(f->r);
-    gl_backend_close(f->ctx);
+    tu_close_renderer(f->ctx, f->r);
     mesh_free(f->sphere);
     free(f);
     return 0;
