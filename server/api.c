@@ -1,0 +1,951 @@
+/* api.c — the routes of the daemon. See api.h, docs/API.md and docs/openapi.yaml. */
+#define _GNU_SOURCE
+#include "api.h"
+
+#include <ctype.h>
+#include <dirent.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <jansson.h>
+
+#include "image.h"
+#include "sha256.h"
+
+#ifndef PS_VERSION
+#define PS_VERSION "0"
+#endif
+
+/* Generated from the presets folder (one .json each) at build time. */
+const char *ps_preset_source(const char *name);
+const char *ps_preset_name(int i);
+/* Generated from the shaders folder, in the core library. */
+const char *ps_shader_source(const char *name);
+const char *ps_shader_name(int i);
+
+/* ------------------------------------------------------------------ small helpers */
+
+static void reply_json(http_req *r, int status, json_t *j)
+{
+    char *text = j ? json_dumps(j, JSON_COMPACT) : NULL;
+    json_decref(j);
+    if (!text) {
+        http_reply_error(r, 503, "no_memory", NULL, "out of memory writing the response");
+        return;
+    }
+    http_reply(r, status, "application/json", text, strlen(text));
+}
+
+static json_t *bounds_json(const float mn[3], const float mx[3])
+{
+    return json_pack("{s:[f,f,f],s:[f,f,f]}", "min", (double)mn[0], (double)mn[1], (double)mn[2], "max", (double)mx[0],
+                     (double)mx[1], (double)mx[2]);
+}
+
+static json_t *mesh_json(const char *id, const char *source, const mesh *m)
+{
+    json_t *j = json_pack("{s:s,s:s}", "id", id, "source", source);
+    if (m) {
+        json_object_set_new(j, "vertices", json_integer(m->nvertices));
+        json_object_set_new(j, "triangles", json_integer(m->ntriangles));
+        json_object_set_new(j, "bounds", bounds_json(m->bounds_min, m->bounds_max));
+        json_object_set_new(j, "uvs", json_boolean(m->uvs != NULL));
+    }
+    return j;
+}
+
+static json_t *entry_json(const store_entry *e)
+{
+    json_t *j = json_pack("{s:s,s:s,s:I,s:I,s:I,s:I}", "id", e->id, "source", "upload", "bytes", (json_int_t)e->bytes,
+                          "vertices", (json_int_t)e->vertices, "triangles", (json_int_t)e->triangles, "created",
+                          (json_int_t)e->created);
+    json_object_set_new(j, "format", json_string(e->format[0] ? e->format : "auto"));
+    json_object_set_new(j, "bounds", bounds_json(e->bounds_min, e->bounds_max));
+    return j;
+}
+
+/* Is the request's Content-Type one a style document may come with? Absent, JSON,
+ * text/plain, or application/x-www-form-urlencoded: what `curl --data-binary @style.json`
+ * sends unless told otherwise (the body is parsed as JSON all the same). */
+static bool json_content_type(http_req *r)
+{
+    const char *ct = http_header(r, "Content-Type");
+    if (!ct || !ct[0]) return true;
+    size_t n = strcspn(ct, "; ");
+    return (n == 16 && !strncasecmp(ct, "application/json", 16)) || (n == 10 && !strncasecmp(ct, "text/plain", 10)) ||
+           (n == 33 && !strncasecmp(ct, "application/x-www-form-urlencoded", 33)) ||
+           (n > 5 && !strncasecmp(ct + n - 5, "+json", 5));
+}
+
+/* base64url (RFC 4648 section 5), padding optional; the standard alphabet's + and /
+ * are accepted too. Returns a malloc'd NUL-terminated buffer or NULL when malformed. */
+static char *base64url_decode(const char *in, size_t *out_len)
+{
+    size_t n = strlen(in);
+    while (n && in[n - 1] == '=') n--;
+    if (n % 4 == 1) return NULL;
+    char *out = malloc(n / 4 * 3 + 3 + 1);
+    if (!out) return NULL;
+    size_t o = 0;
+    unsigned acc = 0;
+    int bits = 0;
+    for (size_t i = 0; i < n; i++) {
+        int c = (unsigned char)in[i], v;
+        if (c >= 'A' && c <= 'Z') v = c - 'A';
+        else if (c >= 'a' && c <= 'z') v = c - 'a' + 26;
+        else if (c >= '0' && c <= '9') v = c - '0' + 52;
+        else if (c == '-' || c == '+' || c == ' ') v = 62; /* ' ': a '+' that came through as a form space */
+        else if (c == '_' || c == '/') v = 63;
+        else {
+            free(out);
+            return NULL;
+        }
+        acc = (acc << 6) | (unsigned)v;
+        bits += 6;
+        if (bits >= 8) {
+            bits -= 8;
+            out[o++] = (char)((acc >> bits) & 0xff);
+        }
+    }
+    out[o] = '\0';
+    *out_len = o;
+    return out;
+}
+
+/* The content key of a mesh reference: what both caches and the ETag name. Built-ins
+ * are named by the code that makes them (the version is in the ETag), uploads by their
+ * sha256, library files by name, size and modification time. */
+static ps_code mesh_key(api *a, const char *ref, char *key, size_t n, ps_error *err)
+{
+    meshref_loc loc;
+    ps_code rc = meshref_locate(ref, &a->meshref, &loc, err);
+    if (rc != PS_OK) return rc;
+    if (loc.kind == MESHREF_STORE) {
+        if (!store_get(a->store, ref, NULL))
+            return ps_error_set(err, PS_ERR_NOT_FOUND, "mesh", "mesh \"%s\" not found", ref);
+        snprintf(key, n, "%s", ref);
+    } else if (loc.kind == MESHREF_LIBRARY) {
+        struct stat st;
+        if (stat(loc.path, &st) != 0)
+            return ps_error_set(err, PS_ERR_NOT_FOUND, "mesh", "mesh \"%.60s\" not found", ref);
+        snprintf(key, n, "lib:%s@%lld-%lld.%09ld", ref, (long long)st.st_size, (long long)st.st_mtim.tv_sec,
+                 st.st_mtim.tv_nsec);
+    } else {
+        snprintf(key, n, "builtin:%s", loc.name);
+    }
+    return PS_OK;
+}
+
+mesh *api_load_mesh(void *user, const char *ref, ps_error *err)
+{
+    api *a = user;
+    meshref_loc loc;
+    if (meshref_locate(ref, &a->meshref, &loc, err) != PS_OK) return NULL;
+    mesh *m;
+    if (loc.kind == MESHREF_BUILTIN)
+        m = mesh_builtin(loc.name, 0, err);
+    else
+        m = sandbox_import(loc.path, loc.kind == MESHREF_STORE ? (loc.hint[0] ? loc.hint : NULL) : NULL,
+                           loc.kind == MESHREF_STORE ? SANDBOX_MEMORY : SANDBOX_FILE, &a->sandbox, err);
+    if (loc.kind != MESHREF_BUILTIN) metrics_mesh_import(a->metrics, m != NULL);
+    if (!m && err && !err->path[0]) snprintf(err->path, sizeof err->path, "mesh");
+    return m;
+}
+
+void api_init_renderer_id(api *a)
+{
+    sha256_ctx c;
+    uint8_t d[32];
+    sha256_init(&c);
+    sha256_update(&c, PS_VERSION, strlen(PS_VERSION));
+    for (int i = 0; ps_shader_name(i); i++) {
+        const char *src = ps_shader_source(ps_shader_name(i));
+        sha256_update(&c, ps_shader_name(i), strlen(ps_shader_name(i)) + 1);
+        if (src) sha256_update(&c, src, strlen(src) + 1);
+    }
+    sha256_final(&c, d);
+    sha256_to_hex(d, a->renderer_id);
+}
+
+bool api_rescan_mesh(void *user, const char *path, const char *format, store_entry *e)
+{
+    api *a = user;
+    ps_error err = {0};
+    mesh *m = sandbox_import(path, format[0] ? format : NULL, SANDBOX_MEMORY, &a->sandbox, &err);
+    if (!m) return false;
+    e->vertices = m->nvertices;
+    e->triangles = m->ntriangles;
+    memcpy(e->bounds_min, m->bounds_min, sizeof e->bounds_min);
+    memcpy(e->bounds_max, m->bounds_max, sizeof e->bounds_max);
+    mesh_free(m);
+    return true;
+}
+
+int api_gauges(void *user, metrics_gauge *out, int max)
+{
+    api *a = user;
+    int queued = 0, in_flight = 0, ready = 0, starting = 0, failed = 0;
+    size_t cbytes = 0, centries = 0, mbytes = 0, mentries = 0, scount = 0;
+    long long sbytes = 0;
+    if (a->pool) {
+        pool_depth(a->pool, &queued, &in_flight);
+        pool_counts(a->pool, &ready, &starting, &failed);
+    }
+    cache_stats(a->cache, &cbytes, &centries);
+    meshcache_stats(a->meshes, &mbytes, &mentries);
+    store_stats(a->store, &sbytes, &scount);
+    const metrics_gauge g[] = {
+        {"primshade_render_queue_depth", "Render jobs waiting for a worker.", queued},
+        {"primshade_render_in_flight", "Render jobs admitted and not finished (waiting, rendering, encoding).", in_flight},
+        {"primshade_render_queue_capacity", "Render jobs that may wait before 503.", (double)a->cfg->queue},
+        {"primshade_workers_ready", "Render workers with a working GL context.", ready},
+        {"primshade_workers", "Render workers configured.", (double)(ready + starting + failed) },
+        {"primshade_response_cache_bytes", "Bytes held by the response cache.", (double)cbytes},
+        {"primshade_response_cache_entries", "Responses held by the response cache.", (double)centries},
+        {"primshade_mesh_cache_bytes", "Bytes of imported meshes held in memory.", (double)mbytes},
+        {"primshade_mesh_store_bytes", "Bytes of uploaded meshes in the mesh store.", (double)sbytes},
+        {"primshade_mesh_store_meshes", "Meshes in the mesh store.", (double)scount},
+        {"primshade_imports_running", "Mesh imports running now.",
+         (double)__atomic_load_n(&a->imports_running, __ATOMIC_RELAXED)},
+    };
+    int n = 0;
+    for (size_t i = 0; i < sizeof g / sizeof g[0] && n < max; i++) out[n++] = g[i];
+    return n;
+}
+
+/* A thread of its own for work that may take seconds (imports): the request is
+ * suspended meanwhile. Bounded by cfg->imports; false (and 503 sent) beyond it. */
+typedef struct deferred {
+    http_req *r;
+    api *a;
+    void (*fn)(api *a, http_req *r);
+} deferred;
+
+static void *deferred_main(void *arg)
+{
+    deferred *d = arg;
+    d->fn(d->a, d->r);
+    __atomic_sub_fetch(&d->a->imports_running, 1, __ATOMIC_ACQ_REL);
+    free(d);
+    return NULL;
+}
+
+static void run_deferred(api *a, http_req *r, void (*fn)(api *, http_req *))
+{
+    if (__atomic_add_fetch(&a->imports_running, 1, __ATOMIC_ACQ_REL) > a->cfg->imports) {
+        __atomic_sub_fetch(&a->imports_running, 1, __ATOMIC_ACQ_REL);
+        ps_error err;
+        ps_error_set(&err, PS_ERR_BUSY, NULL, "%ld mesh imports are running already; retry later", a->cfg->imports);
+        http_reply_ps_error(r, &err);
+        return;
+    }
+    deferred *d = malloc(sizeof *d);
+    pthread_t t;
+    pthread_attr_t attr;
+    pthread_attr_init(&attr);
+    pthread_attr_setdetachstate(&attr, PTHREAD_CREATE_DETACHED);
+    if (d) *d = (deferred){r, a, fn};
+    http_suspend(r);
+    if (!d || pthread_create(&t, &attr, deferred_main, d) != 0) {
+        free(d);
+        __atomic_sub_fetch(&a->imports_running, 1, __ATOMIC_ACQ_REL);
+        http_reply_error(r, 503, "busy", NULL, "cannot start a thread for this request");
+    }
+    pthread_attr_destroy(&attr);
+}
+
+/* ------------------------------------------------------------------ health, metrics */
+
+static void h_healthz(http_req *r)
+{
+    reply_json(r, 200, json_pack("{s:b,s:s}", "ok", 1, "version", PS_VERSION));
+}
+
+static void h_readyz(http_req *r)
+{
+    api *a = http_app(r);
+    pool_worker_info info[64];
+    int n = pool_info(a->pool, info, 64), ready = 0;
+    json_t *workers = json_array();
+    for (int i = 0; i < n && i < 64; i++) {
+        ready += info[i].state == POOL_READY;
+        json_t *w = json_pack("{s:i,s:s,s:s,s:s,s:s,s:I,s:i}", "id", i, "state", pool_state_name(info[i].state),
+                              "backend", info[i].backend, "renderer", info[i].renderer, "version", info[i].version,
+                              "frames", (json_int_t)info[i].frames, "rebuilds", info[i].rebuilds);
+        if (info[i].error[0] && info[i].state != POOL_READY) {
+            json_t *e = json_string(info[i].error);
+            if (e) json_object_set_new(w, "error", e);
+        }
+        json_array_append_new(workers, w);
+    }
+    if (!ready) {
+        char ra[16];
+        snprintf(ra, sizeof ra, "%ld", a->cfg->retry_after);
+        http_add_header(r, "Retry-After", ra);
+    }
+    reply_json(r, ready ? 200 : 503, json_pack("{s:b,s:i,s:o}", "ready", ready > 0, "workers_ready", ready, "workers", workers));
+}
+
+static void h_metrics(http_req *r)
+{
+    api *a = http_app(r);
+    size_t len = 0;
+    char *text = metrics_write(a->metrics, &len);
+    if (!text) {
+        http_reply_error(r, 503, "no_memory", NULL, "out of memory writing the metrics");
+        return;
+    }
+    http_reply(r, 200, "text/plain; version=0.0.4; charset=utf-8", text, len);
+}
+
+/* ------------------------------------------------------------------ styles */
+
+/* The document of a style request: the POST body or GET's ?style=<base64url>. Replies
+ * and returns NULL on failure; *owned is set when the result must be freed. */
+static const char *style_text(api *a, http_req *r, size_t *len, char **owned)
+{
+    *owned = NULL;
+    if (!strcmp(http_method(r), "GET")) {
+        const char *q = http_query(r, "style");
+        if (!q) {
+            http_reply_error(r, 400, "bad_request", "style", "GET %s needs ?style=<base64url of the style JSON>",
+                             http_path(r));
+            return NULL;
+        }
+        *owned = base64url_decode(q, len);
+        if (!*owned) {
+            http_reply_error(r, 400, "bad_request", "style", "?style= is not base64url (RFC 4648, section 5)");
+            return NULL;
+        }
+        if (*len > (size_t)a->cfg->max_style_bytes) {
+            free(*owned);
+            *owned = NULL;
+            http_reply_error(r, 413, "too_large", "style", "the style is %zu bytes; the limit is %lld", *len,
+                             a->cfg->max_style_bytes);
+            return NULL;
+        }
+        return *owned;
+    }
+    if (!json_content_type(r)) {
+        http_reply_error(r, 415, "unsupported", NULL, "a style is sent as application/json, not %s",
+                         http_header(r, "Content-Type"));
+        return NULL;
+    }
+    return http_body(r, len);
+}
+
+static void h_validate(http_req *r)
+{
+    api *a = http_app(r);
+    size_t len;
+    char *owned;
+    const char *text = style_text(a, r, &len, &owned);
+    if (!text) return;
+    style *s = malloc(sizeof *s);
+    ps_error err = {0};
+    char key[512];
+    if (!s) {
+        http_reply_error(r, 503, "no_memory", NULL, "out of memory");
+    } else if (style_parse(text, len, &a->limits, s, &err) != PS_OK || mesh_key(a, s->mesh, key, sizeof key, &err) != PS_OK) {
+        http_reply_ps_error(r, &err);
+    } else {
+        char *canon = style_to_json(s);
+        size_t n = canon ? strlen(canon) : 0;
+        char *body = canon ? malloc(n + 32) : NULL;
+        if (!body) {
+            http_reply_error(r, 503, "no_memory", NULL, "out of memory");
+        } else {
+            int k = snprintf(body, n + 32, "{\"ok\":true,\"style\":%s}", canon);
+            http_reply(r, 200, "application/json", body, (size_t)k);
+        }
+        free(canon);
+    }
+    free(s);
+    free(owned);
+}
+
+static const struct {
+    image_format format;
+    const char *name, *mime;
+} formats[] = {
+    {IMAGE_PNG, "png", "image/png"},
+    {IMAGE_JPEG, "jpeg", "image/jpeg"},
+    {IMAGE_TIFF, "tiff", "image/tiff"},
+    {IMAGE_EXR, "exr", "image/x-exr"},
+};
+#define NFORMATS (sizeof formats / sizeof formats[0])
+
+/* ?format= first, then the Accept header (q-values honoured; ties go to PNG, then the
+ * order above). Index into formats, or -1 after replying. */
+static int pick_format(http_req *r)
+{
+    const char *q = http_query(r, "format");
+    if (q) {
+        image_format f;
+        if (image_format_parse(q, &f))
+            for (size_t i = 0; i < NFORMATS; i++)
+                if (formats[i].format == f) return (int)i;
+        http_reply_error(r, 415, "unsupported", "format", "unknown format \"%.40s\" (png, jpeg, tiff, exr)", q);
+        return -1;
+    }
+    const char *accept = http_header(r, "Accept");
+    if (!accept || !accept[0]) return 0;
+    double best_q = 0;
+    int best = -1;
+    const char *p = accept;
+    while (*p) {
+        while (*p == ' ' || *p == ',') p++;
+        if (!*p) break;
+        size_t n = strcspn(p, ",");
+        char item[128];
+        snprintf(item, sizeof item, "%.*s", (int)(n < sizeof item ? n : sizeof item - 1), p);
+        p += n;
+        char *semi = strchr(item, ';');
+        double qv = 1.0;
+        if (semi) {
+            char *qs = strstr(semi, "q=");
+            if (qs) qv = atof(qs + 2);
+            *semi = '\0';
+        }
+        for (char *e = item + strlen(item); e > item && e[-1] == ' '; e--) e[-1] = '\0';
+        for (size_t i = 0; i < NFORMATS; i++) {
+            bool match = !strcasecmp(item, formats[i].mime) || !strcasecmp(item, "image/*") || !strcmp(item, "*/*");
+            if (match && qv > 0 && (qv > best_q || (qv == best_q && (int)i < best))) {
+                best_q = qv;
+                best = (int)i;
+            }
+        }
+    }
+    if (best < 0) {
+        http_reply_error(r, 406, "not_acceptable", NULL, "renders are image/png, image/jpeg, image/tiff or image/x-exr; "
+                         "the Accept header allows none of them");
+    }
+    return best;
+}
+
+/* true when If-None-Match lists etag (or is *). */
+static bool etag_matches(const char *inm, const char *etag)
+{
+    if (!inm) return false;
+    size_t n = strlen(etag);
+    for (const char *p = inm; *p;) {
+        while (*p == ' ' || *p == ',') p++;
+        if (*p == '*') return true;
+        if (!strncmp(p, "W/", 2)) p += 2;  /* weak comparison, as RFC 9110 asks for 304 */
+        if (!strncmp(p, etag, n) && (p[n] == '\0' || p[n] == ',' || p[n] == ' ')) return true;
+        p += strcspn(p, ",");
+    }
+    return false;
+}
+
+typedef struct render_req {
+    pool_job job;   /* first: the pool hands back &job */
+    http_req *r;
+    api *a;
+    char etag[72];
+    int format;
+} render_req;
+
+static void add_render_headers(api *a, http_req *r, const char *etag)
+{
+    char cc[64];
+    snprintf(cc, sizeof cc, "public, max-age=%ld", a->cfg->max_age);
+    http_add_header(r, "ETag", etag);
+    http_add_header(r, "Cache-Control", cc);
+    http_add_header(r, "Vary", "Accept");
+}
+
+/* On an encoder thread: the job is done. */
+static void render_done(pool_job *job)
+{
+    render_req *rr = (render_req *)job;
+    http_req *r = rr->r;
+    api *a = rr->a;
+    if (job->err.code != PS_OK) {
+        http_reply_ps_error(r, &job->err);
+    } else {
+        char timing[256];
+        snprintf(timing, sizeof timing, "queue;dur=%.2f, mesh;dur=%.2f, render;dur=%.2f, readback;dur=%.2f, encode;dur=%.2f",
+                 job->queue_ms, job->mesh_ms, job->render_ms, job->readback_ms, job->encode_ms);
+        cache_put(a->cache, rr->etag, job->data, job->len, formats[rr->format].mime);
+        add_render_headers(a, r, rr->etag);
+        http_add_header(r, "Server-Timing", timing);
+        http_add_header(r, "X-Cache", "miss");
+        http_reply(r, 200, formats[rr->format].mime, job->data, job->len);
+        job->data = NULL;
+    }
+    free(job->data);
+    free(rr);
+}
+
+static void h_render(http_req *r)
+{
+    api *a = http_app(r);
+    size_t len;
+    char *owned;
+    const char *text = style_text(a, r, &len, &owned);
+    if (!text) return;
+    render_req *rr = calloc(1, sizeof *rr);
+    if (!rr) {
+        free(owned);
+        http_reply_error(r, 503, "no_memory", NULL, "out of memory");
+        return;
+    }
+    ps_error err = {0};
+    pool_job *job = &rr->job;
+    if (style_parse(text, len, &a->limits, &job->style, &err) != PS_OK ||
+        mesh_key(a, job->style.mesh, job->mesh_key, sizeof job->mesh_key, &err) != PS_OK) {
+        free(owned);
+        free(rr);
+        http_reply_ps_error(r, &err);
+        return;
+    }
+    free(owned);
+    rr->format = pick_format(r);
+    if (rr->format < 0) {
+        free(rr);
+        return;
+    }
+    char *canon = style_to_json(&job->style);
+    if (!canon) {
+        free(rr);
+        http_reply_error(r, 503, "no_memory", NULL, "out of memory");
+        return;
+    }
+    /* The ETag names everything the bytes depend on: the canonical style, the mesh's
+     * content, the format and its encoder settings, and the renderer's version. */
+    sha256_ctx c;
+    uint8_t d[32];
+    char hex[65], extra[128];
+    sha256_init(&c);
+    sha256_update(&c, canon, strlen(canon));
+    snprintf(extra, sizeof extra, "\n%s\n%s\npng%d jpeg%d\n", a->renderer_id, formats[rr->format].name,
+             a->encode.png_level, a->encode.jpeg_quality);
+    sha256_update(&c, job->mesh_key, strlen(job->mesh_key));
+    sha256_update(&c, extra, strlen(extra));
+    sha256_final(&c, d);
+    sha256_to_hex(d, hex);
+    free(canon);
+    snprintf(rr->etag, sizeof rr->etag, "\"%.64s\"", hex);
+
+    if (etag_matches(http_header(r, "If-None-Match"), rr->etag)) {
+        add_render_headers(a, r, rr->etag);
+        http_reply(r, 304, NULL, NULL, 0);
+        free(rr);
+        return;
+    }
+    void *data;
+    size_t dlen;
+    char mime[32];
+    if (cache_get(a->cache, rr->etag, &data, &dlen, mime, sizeof mime)) {
+        metrics_cache(a->metrics, 1);
+        add_render_headers(a, r, rr->etag);
+        char timing[64];
+        snprintf(timing, sizeof timing, "cache;desc=\"hit\";dur=%.2f", http_elapsed_ms(r));
+        http_add_header(r, "Server-Timing", timing);
+        http_add_header(r, "X-Cache", "hit");
+        http_reply(r, 200, mime, data, dlen);
+        free(rr);
+        return;
+    }
+    metrics_cache(a->metrics, 0);
+    snprintf(job->mesh_ref, sizeof job->mesh_ref, "%s", job->style.mesh);
+    job->encode = a->encode;
+    job->encode.format = formats[rr->format].format;
+    job->done = render_done;
+    rr->r = r;
+    rr->a = a;
+    http_suspend(r);  /* before submitting: the job may finish before pool_submit returns */
+    if (pool_submit(a->pool, job) != PS_OK) {
+        ps_error_set(&err, PS_ERR_BUSY, NULL, "the render queue is full (%ld waiting); retry later", a->cfg->queue);
+        http_reply_ps_error(r, &err);
+        free(rr);
+    }
+}
+
+/* ------------------------------------------------------------------ meshes */
+
+static bool known_ext(const char *name, char *fmt, size_t n)
+{
+    static const char *const exts[] = {"obj", "stl", "ply", "off", "gltf", "glb", "fbx", "dae", "3ds", "blend", "x3d", NULL};
+    const char *dot = strrchr(name, '.');
+    if (!dot) return false;
+    for (int i = 0; exts[i]; i++)
+        if (!strcasecmp(dot + 1, exts[i])) {
+            snprintf(fmt, n, "%s", exts[i]);
+            return true;
+        }
+    return false;
+}
+
+static int by_name(const void *a, const void *b) { return strcmp(*(char *const *)a, *(char *const *)b); }
+
+static void h_meshes_list(http_req *r)
+{
+    api *a = http_app(r);
+    json_t *list = json_array();
+    for (int i = 0; mesh_builtin_names[i]; i++) {
+        char id[80];
+        snprintf(id, sizeof id, "builtin:%s", mesh_builtin_names[i]);
+        ps_error err = {0};
+        const mesh *m = meshcache_get(a->meshes, id, id, &err);  /* generated in code: fast */
+        json_array_append_new(list, mesh_json(id, "builtin", m));
+        meshcache_release(a->meshes, m);
+    }
+    if (a->meshref.mesh_dir) {
+        DIR *d = opendir(a->meshref.mesh_dir);
+        char **names = NULL;
+        size_t n = 0, cap = 0;
+        struct dirent *de;
+        while (d && (de = readdir(d))) {
+            char fmt[8];
+            if (!meshref_name_ok(de->d_name) || !known_ext(de->d_name, fmt, sizeof fmt)) continue;
+            if (n == cap) {
+                cap = cap ? cap * 2 : 32;
+                char **nn = realloc(names, cap * sizeof *nn);
+                if (!nn) break;
+                names = nn;
+            }
+            names[n++] = strdup(de->d_name);
+        }
+        if (d) closedir(d);
+        if (n > 1) qsort(names, n, sizeof *names, by_name);
+        for (size_t i = 0; i < n; i++) {
+            meshref_loc loc;
+            ps_error err = {0};
+            if (names[i] && meshref_locate(names[i], &a->meshref, &loc, &err) == PS_OK) {
+                struct stat st;
+                json_t *j = json_pack("{s:s,s:s}", "id", names[i], "source", "library");
+                if (stat(loc.path, &st) == 0) json_object_set_new(j, "bytes", json_integer((json_int_t)st.st_size));
+                json_object_set_new(j, "format", json_string(loc.hint));
+                json_array_append_new(list, j);
+            }
+            free(names[i]);
+        }
+        free(names);
+    }
+    store_entry *es = NULL;
+    size_t ne = 0;
+    if (store_list(a->store, &es, &ne) == PS_OK) {
+        for (size_t i = 0; i < ne; i++) json_array_append_new(list, entry_json(&es[i]));
+        free(es);
+    }
+    reply_json(r, 200, json_pack("{s:o}", "meshes", list));
+}
+
+/* Library meshes are imported (in the sandbox) to report their counts: on a thread. */
+static void mesh_info_deferred(api *a, http_req *r)
+{
+    const char *id = http_param(r, "id");
+    char key[512];
+    ps_error err = {0};
+    if (mesh_key(a, id, key, sizeof key, &err) != PS_OK) {
+        http_reply_ps_error(r, &err);
+        return;
+    }
+    const mesh *m = meshcache_get(a->meshes, key, id, &err);
+    if (!m) {
+        http_reply_ps_error(r, &err);
+        return;
+    }
+    reply_json(r, 200, mesh_json(id, strncmp(id, "builtin:", 8) ? "library" : "builtin", m));
+    meshcache_release(a->meshes, m);
+}
+
+static void h_mesh_get(http_req *r)
+{
+    api *a = http_app(r);
+    const char *id = http_param(r, "id");
+    if (!strncmp(id, "sha256:", 7)) {
+        store_entry e;
+        if (!store_id_ok(id) || !store_get(a->store, id, &e)) {
+            http_reply_error(r, 404, "not_found", NULL, "mesh \"%.80s\" not found", id);
+            return;
+        }
+        reply_json(r, 200, entry_json(&e));
+        return;
+    }
+    meshref_loc loc;
+    ps_error err = {0};
+    if (meshref_locate(id, &a->meshref, &loc, &err) != PS_OK) {
+        /* In a URL a name that could escape its folder names nothing: 404, not 422. */
+        http_reply_error(r, 404, "not_found", NULL, "mesh \"%.80s\" not found", id);
+        return;
+    }
+    run_deferred(a, r, mesh_info_deferred);
+}
+
+/* The format of an upload: ?format=, else Content-Type, else sniffed from the bytes.
+ * "" lets the importer sniff. false after replying 415. */
+static bool upload_format(http_req *r, const char *path, char *fmt, size_t n)
+{
+    static const struct { const char *mime, *fmt; } types[] = {
+        {"model/obj", "obj"}, {"text/x-obj", "obj"}, {"model/stl", "stl"}, {"application/sla", "stl"},
+        {"model/x.stl-binary", "stl"}, {"model/x.stl-ascii", "stl"}, {"application/vnd.ms-pki.stl", "stl"},
+        {"model/ply", "ply"}, {"application/ply", "ply"}, {"model/off", "off"},
+        {"model/gltf+json", "gltf"}, {"model/gltf-binary", "glb"},
+    };
+    static const char *const fmts[] = {"obj", "stl", "ply", "off", "gltf", "glb", NULL};
+    fmt[0] = '\0';
+    const char *q = http_query(r, "format");
+    if (q) {
+        for (int i = 0; fmts[i]; i++)
+            if (!strcasecmp(q, fmts[i])) {
+                snprintf(fmt, n, "%s", fmts[i]);
+                return true;
+            }
+        http_reply_error(r, 415, "unsupported", "format", "unknown mesh format \"%.40s\" (obj, stl, ply, off, gltf, glb)", q);
+        return false;
+    }
+    const char *ct = http_header(r, "Content-Type");
+    if (ct && ct[0]) {
+        size_t len = strcspn(ct, "; ");
+        for (size_t i = 0; i < sizeof types / sizeof types[0]; i++)
+            if (strlen(types[i].mime) == len && !strncasecmp(ct, types[i].mime, len)) {
+                snprintf(fmt, n, "%s", types[i].fmt);
+                return true;
+            }
+        bool generic = (len == 24 && !strncasecmp(ct, "application/octet-stream", len)) ||
+                       (len == 10 && !strncasecmp(ct, "text/plain", len)) ||
+                       (len == 33 && !strncasecmp(ct, "application/x-www-form-urlencoded", len));
+        if (!generic) {
+            http_reply_error(r, 415, "unsupported", NULL,
+                             "cannot import %.60s; send a mesh (model/obj, model/stl, model/ply, model/gltf+json, "
+                             "model/gltf-binary, application/octet-stream) or give ?format=", ct);
+            return false;
+        }
+    }
+    /* Sniff, so that the stored file gets a meaningful extension. */
+    char head[512] = {0};
+    int fd = open(path, O_RDONLY | O_CLOEXEC);
+    ssize_t got = fd >= 0 ? read(fd, head, sizeof head - 1) : 0;
+    struct stat st;
+    long long size = (fd >= 0 && fstat(fd, &st) == 0) ? (long long)st.st_size : 0;
+    if (fd >= 0) close(fd);
+    if (got <= 0) return true;
+    const char *h = head;
+    while (*h == ' ' || *h == '\t' || *h == '\r' || *h == '\n') h++;
+    if (!memcmp(head, "glTF", 4)) snprintf(fmt, n, "glb");
+    else if (!strncmp(head, "ply", 3) && (head[3] == '\n' || head[3] == '\r')) snprintf(fmt, n, "ply");
+    else if (!strncmp(h, "OFF", 3) || !strncmp(h, "COFF", 4) || !strncmp(h, "NOFF", 4)) snprintf(fmt, n, "off");
+    else if (got >= 84 && size == 84 + 50LL * ((unsigned char)head[80] | (unsigned char)head[81] << 8 |
+                                               (unsigned char)head[82] << 16 | (long long)(unsigned char)head[83] << 24))
+        snprintf(fmt, n, "stl");
+    else if (!strncmp(h, "solid", 5)) snprintf(fmt, n, "stl");
+    else if (*h == '{') snprintf(fmt, n, "gltf");
+    else if (strstr(head, "\nv ") || !strncmp(h, "v ", 2) || strstr(head, "\nf ") || strstr(head, "mtllib"))
+        snprintf(fmt, n, "obj");
+    return true;
+}
+
+static void upload_deferred(api *a, http_req *r)
+{
+    size_t len;
+    const char *hex;
+    const char *path = http_spool(r, &len, &hex);
+    char fmt[8];
+    if (!upload_format(r, path, fmt, sizeof fmt)) return;
+    ps_error err = {0};
+    mesh *m = sandbox_import(path, fmt[0] ? fmt : NULL, SANDBOX_MEMORY, &a->sandbox, &err);
+    metrics_mesh_import(a->metrics, m != NULL);
+    if (!m) {
+        if (err.code == PS_ERR_IO || err.code == PS_ERR_NOT_FOUND) err.code = PS_ERR_MESH;
+        http_reply_ps_error(r, &err);
+        return;
+    }
+    store_entry e = {0};
+    snprintf(e.format, sizeof e.format, "%s", fmt);
+    e.vertices = m->nvertices;
+    e.triangles = m->ntriangles;
+    memcpy(e.bounds_min, m->bounds_min, sizeof e.bounds_min);
+    memcpy(e.bounds_max, m->bounds_max, sizeof e.bounds_max);
+    bool existed = false;
+    http_spool_claim(r);  /* the store renames or removes it */
+    if (store_commit(a->store, path, hex, &e, &existed, &err) != PS_OK) {
+        mesh_free(m);
+        http_reply_ps_error(r, &err);
+        return;
+    }
+    meshcache_put(a->meshes, e.id, m);
+    char loc[128];
+    snprintf(loc, sizeof loc, "/v1/meshes/%s", e.id);
+    http_add_header(r, "Location", loc);
+    reply_json(r, existed ? 200 : 201, entry_json(&e));
+}
+
+static void h_mesh_upload(http_req *r)
+{
+    api *a = http_app(r);
+    size_t len;
+    if (!http_spool(r, &len, NULL) || len == 0) {
+        http_reply_error(r, 400, "bad_request", NULL, "the body is empty; send the bytes of a mesh file");
+        return;
+    }
+    run_deferred(a, r, upload_deferred);
+}
+
+static void h_mesh_delete(http_req *r)
+{
+    api *a = http_app(r);
+    const char *id = http_param(r, "id");
+    if (!store_id_ok(id)) {
+        meshref_loc loc;
+        ps_error err = {0};
+        if (meshref_locate(id, &a->meshref, &loc, &err) == PS_OK)
+            http_reply_error(r, 403, "read_only", NULL, "%.80s is a %s mesh; only uploads can be deleted", id,
+                             loc.kind == MESHREF_BUILTIN ? "built-in" : "library");
+        else
+            http_reply_error(r, 404, "not_found", NULL, "mesh \"%.80s\" not found", id);
+        return;
+    }
+    ps_error err = {0};
+    if (store_delete(a->store, id, &err) != PS_OK) {
+        http_reply_ps_error(r, &err);
+        return;
+    }
+    meshcache_forget(a->meshes, id);
+    pool_forget_mesh(a->pool, id);
+    http_reply(r, 204, NULL, NULL, 0);
+}
+
+/* ------------------------------------------------------------------ presets */
+
+static void h_presets(http_req *r)
+{
+    json_t *list = json_array();
+    for (int i = 0; ps_preset_name(i); i++) {
+        char name[128], url[160];
+        snprintf(name, sizeof name, "%s", ps_preset_name(i));
+        char *dot = strrchr(name, '.');
+        if (dot) *dot = '\0';
+        snprintf(url, sizeof url, "/v1/presets/%s", name);
+        json_error_t jerr;
+        json_t *doc = json_loads(ps_preset_source(ps_preset_name(i)), 0, &jerr);
+        json_t *item = json_pack("{s:s,s:s}", "name", name, "url", url);
+        if (doc) json_object_set_new(item, "style", doc);
+        json_array_append_new(list, item);
+    }
+    reply_json(r, 200, json_pack("{s:o}", "presets", list));
+}
+
+static void h_preset(http_req *r)
+{
+    const char *name = http_param(r, "name");
+    char file[200];
+    snprintf(file, sizeof file, "%.180s.json", name);
+    const char *src = meshref_name_ok(name) ? ps_preset_source(file) : NULL;
+    if (!src) {
+        http_reply_error(r, 404, "not_found", NULL, "no preset named \"%.80s\"", name);
+        return;
+    }
+    http_reply_text(r, 200, "application/json", src);
+}
+
+/* ------------------------------------------------------------------ static files */
+
+static const char *mime_for(const char *path)
+{
+    static const struct { const char *ext, *mime; } types[] = {
+        {"html", "text/html; charset=utf-8"}, {"css", "text/css; charset=utf-8"},
+        {"js", "text/javascript; charset=utf-8"}, {"mjs", "text/javascript; charset=utf-8"},
+        {"json", "application/json"}, {"map", "application/json"}, {"svg", "image/svg+xml"},
+        {"png", "image/png"}, {"jpg", "image/jpeg"}, {"jpeg", "image/jpeg"}, {"ico", "image/x-icon"},
+        {"txt", "text/plain; charset=utf-8"}, {"md", "text/markdown; charset=utf-8"}, {"wasm", "application/wasm"},
+        {"woff2", "font/woff2"}, {"glb", "model/gltf-binary"}, {"gltf", "model/gltf+json"}, {"obj", "model/obj"},
+    };
+    const char *dot = strrchr(path, '.'), *slash = strrchr(path, '/');
+    if (dot && (!slash || dot > slash))
+        for (size_t i = 0; i < sizeof types / sizeof types[0]; i++)
+            if (!strcasecmp(dot + 1, types[i].ext)) return types[i].mime;
+    return "application/octet-stream";
+}
+
+/* Every segment must be a plain name: no "", ".", "..", no hidden files, no backslash. */
+static bool static_path_ok(const char *rel)
+{
+    if (!rel[0]) return false;
+    const char *p = rel;
+    for (;;) {
+        size_t n = strcspn(p, "/");
+        if (n == 0 || p[0] == '.' || memchr(p, '\\', n)) return false;
+        for (size_t i = 0; i < n; i++)
+            if ((unsigned char)p[i] < 0x20) return false;
+        if (!p[n]) return true;
+        p += n + 1;
+    }
+}
+
+static void h_static(http_req *r)
+{
+    api *a = http_app(r);
+    const char *rel = http_param(r, "path");
+    if (!rel) rel = "index.html";
+    if (!a->web_dir[0]) {
+        http_reply_error(r, 404, "not_found", NULL, "no web folder (see --web-dir)");
+        return;
+    }
+    if (!static_path_ok(rel)) {
+        http_reply_error(r, 404, "not_found", NULL, "no such file");
+        return;
+    }
+    char path[PATH_MAX * 2], real[PATH_MAX];
+    snprintf(path, sizeof path, "%s/%s", a->web_dir, rel);
+    struct stat st;
+    if (!realpath(path, real) || stat(real, &st) != 0) {
+        http_reply_error(r, 404, "not_found", NULL, "no such file: /%.200s", rel);
+        return;
+    }
+    size_t dl = strlen(a->web_dir);
+    if (strncmp(real, a->web_dir, dl) != 0 || real[dl] != '/') {  /* a symlink out of the folder */
+        http_reply_error(r, 404, "not_found", NULL, "no such file: /%.200s", rel);
+        return;
+    }
+    if (S_ISDIR(st.st_mode)) {  /* no listings: a folder serves its index.html or nothing */
+        char index[PATH_MAX + 16];
+        snprintf(index, sizeof index, "%s/index.html", real);
+        if (!realpath(index, real) || stat(real, &st) != 0 || strncmp(real, a->web_dir, dl) != 0 || real[dl] != '/') {
+            http_reply_error(r, 404, "not_found", NULL, "no such file: /%.200s", rel);
+            return;
+        }
+    }
+    if (!S_ISREG(st.st_mode)) {
+        http_reply_error(r, 404, "not_found", NULL, "no such file: /%.200s", rel);
+        return;
+    }
+    int fd = open(real, O_RDONLY | O_CLOEXEC);
+    if (fd < 0 || fstat(fd, &st) != 0) {
+        if (fd >= 0) close(fd);
+        http_reply_error(r, 404, "not_found", NULL, "no such file: /%.200s", rel);
+        return;
+    }
+    http_add_header(r, "Cache-Control", "no-cache");
+    http_add_header(r, "X-Content-Type-Options", "nosniff");
+    http_reply_fd(r, 200, mime_for(real), fd, (size_t)st.st_size);
+}
+
+/* ------------------------------------------------------------------ the table */
+
+const http_route api_routes[] = {
+    {"GET", "/healthz", h_healthz, HTTP_BODY_NONE, false, false, "liveness: 200 while the process serves"},
+    {"GET", "/readyz", h_readyz, HTTP_BODY_NONE, false, false, "readiness: 200 when a GL context is up, else 503"},
+    {"GET", "/metrics", h_metrics, HTTP_BODY_NONE, false, false, "Prometheus text format"},
+    {"POST", "/v1/render", h_render, HTTP_BODY_MEMORY, false, false, "render a style document (body) to an image"},
+    {"GET", "/v1/render", h_render, HTTP_BODY_NONE, false, false, "render ?style=<base64url JSON> to an image"},
+    {"POST", "/v1/validate", h_validate, HTTP_BODY_MEMORY, false, false, "validate a style; returns it with defaults"},
+    {"GET", "/v1/meshes", h_meshes_list, HTTP_BODY_NONE, false, false, "list built-in, library and uploaded meshes"},
+    {"POST", "/v1/meshes", h_mesh_upload, HTTP_BODY_SPOOL, true, false, "upload a mesh file; returns its sha256 id"},
+    {"GET", "/v1/meshes/{id}", h_mesh_get, HTTP_BODY_NONE, false, false, "one mesh: counts and bounds"},
+    {"DELETE", "/v1/meshes/{id}", h_mesh_delete, HTTP_BODY_NONE, true, false, "delete an uploaded mesh"},
+    {"GET", "/v1/presets", h_presets, HTTP_BODY_NONE, false, false, "list the named styles"},
+    {"GET", "/v1/presets/{name}", h_preset, HTTP_BODY_NONE, false, false, "one named style document"},
+    {"GET", "/", h_static, HTTP_BODY_NONE, false, false, "the web editor (web/index.html)"},
+    {"GET", "/{path}", h_static, HTTP_BODY_NONE, false, true, "static files of the web folder"},
+};
+const int api_nroutes = (int)(sizeof api_routes / sizeof api_routes[0]);

@@ -1,0 +1,408 @@
+/* pool.c — render workers with one GL context each, a bounded job queue, and encoder
+ * threads. See pool.h. */
+#include "pool.h"
+
+#include <errno.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+typedef struct forget_item {
+    struct forget_item *next;
+    char key[256];
+} forget_item;
+
+typedef struct worker {
+    pool *p;
+    int index;
+    pthread_t thread;
+    pool_worker_info info;        /* under p->lock */
+    forget_item *forget;          /* under p->lock */
+    unsigned long long since_fault;
+} worker;
+
+struct pool {
+    pool_desc desc;
+    pthread_mutex_t lock;
+    pthread_cond_t job_ready;     /* jobs queued or stopping */
+    pthread_cond_t enc_ready;     /* encoder queue non-empty or stopping */
+    pthread_cond_t enc_room;      /* encoder queue has room */
+    pthread_cond_t wake;          /* rebuild back-off sleeps */
+    pool_job *head, *tail;
+    int queued, in_flight;
+    pool_job *enc_head, *enc_tail;
+    int enc_queued, enc_cap;
+    bool stopping, workers_done;
+    worker *workers;
+    pthread_t *encoders;
+    int nworkers, nencoders;
+};
+
+static double now_ms(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
+}
+
+const char *pool_state_name(pool_worker_state s)
+{
+    static const char *const names[] = {"starting", "ready", "rebuilding", "failed", "stopped"};
+    return (unsigned)s < sizeof names / sizeof names[0] ? names[s] : "unknown";
+}
+
+/* Opens the context and the renderer; on failure fills why. */
+static bool open_gl(worker *w, gl_context **gl, render_ctx **r, char *why, size_t n)
+{
+    ps_error err = {0};
+    *gl = gl_backend_open(&w->p->desc.backend, &err);
+    if (!*gl) {
+        snprintf(why, n, "%s", err.message);
+        return false;
+    }
+    *r = render_create(*gl, &w->p->desc.render, &err);
+    if (!*r) {
+        snprintf(why, n, "%s", err.message);
+        gl_backend_close(*gl);
+        *gl = NULL;
+        return false;
+    }
+    pthread_mutex_lock(&w->p->lock);
+    snprintf(w->info.backend, sizeof w->info.backend, "%s", gl_backend_name(*gl));
+    snprintf(w->info.renderer, sizeof w->info.renderer, "%s", gl_backend_renderer(*gl));
+    snprintf(w->info.version, sizeof w->info.version, "%s", gl_backend_version(*gl));
+    w->info.error[0] = '\0';
+    w->info.state = POOL_READY;
+    pthread_mutex_unlock(&w->p->lock);
+    return true;
+}
+
+static void close_gl(gl_context **gl, render_ctx **r)
+{
+    render_destroy(*r);
+    gl_backend_close(*gl);
+    *r = NULL;
+    *gl = NULL;
+}
+
+static void finish_job(pool *p, pool_job *job)
+{
+    pthread_mutex_lock(&p->lock);
+    p->in_flight--;
+    pthread_mutex_unlock(&p->lock);
+    job->done(job);
+}
+
+/* Hands a rendered (or failed) job to the encoders, waiting while their queue is full:
+ * that wait is the only back-pressure from encoding to rendering, and it bounds the
+ * pixels held in memory. */
+static void to_encoder(pool *p, pool_job *job)
+{
+    pthread_mutex_lock(&p->lock);
+    while (p->enc_queued >= p->enc_cap) pthread_cond_wait(&p->enc_room, &p->lock);
+    job->next = NULL;
+    if (p->enc_tail) p->enc_tail->next = job;
+    else p->enc_head = job;
+    p->enc_tail = job;
+    p->enc_queued++;
+    pthread_cond_signal(&p->enc_ready);
+    pthread_mutex_unlock(&p->lock);
+}
+
+static void *worker_main(void *arg)
+{
+    worker *w = arg;
+    pool *p = w->p;
+    gl_context *gl = NULL;
+    render_ctx *r = NULL;
+    char why[320];
+    bool started = open_gl(w, &gl, &r, why, sizeof why);
+    pthread_mutex_lock(&p->lock);
+    if (!started) {
+        w->info.state = POOL_FAILED;
+        snprintf(w->info.error, sizeof w->info.error, "%s", why);
+    }
+    pthread_mutex_unlock(&p->lock);
+    if (!started) return NULL;  /* the daemon decides (exit when no worker started) */
+
+    for (;;) {
+        pthread_mutex_lock(&p->lock);
+        while (!p->head && !w->forget && !p->stopping) pthread_cond_wait(&p->job_ready, &p->lock);
+        forget_item *forget = w->forget;
+        w->forget = NULL;
+        pool_job *job = p->head;
+        if (job) {
+            p->head = job->next;
+            if (!p->head) p->tail = NULL;
+            p->queued--;
+        }
+        bool stop = !job && p->stopping;
+        pthread_mutex_unlock(&p->lock);
+        while (forget) {
+            forget_item *next = forget->next;
+            if (r) render_forget_mesh(r, forget->key);
+            free(forget);
+            forget = next;
+        }
+        if (stop) break;
+        if (!job) continue;
+
+        double t0 = now_ms();
+        job->queue_ms = t0 - job->t_submit;
+        job->worker = w->index;
+        const mesh *m = meshcache_get(p->desc.meshes, job->mesh_key, job->mesh_ref, &job->err);
+        double t1 = now_ms();
+        job->mesh_ms = t1 - t0;
+        if (m) {
+            render_timing timing = {0};
+            ps_code rc = render_frame(r, &job->style, m, job->mesh_key, NULL, &job->pixels, &timing, &job->err);
+            meshcache_release(p->desc.meshes, m);
+            job->readback_ms = timing.readback_ms;
+            job->render_ms = now_ms() - t1 - timing.readback_ms;
+            if (rc == PS_OK && p->desc.fail_gl_every > 0 && ++w->since_fault >= (unsigned)p->desc.fail_gl_every) {
+                w->since_fault = 0;
+                free(job->pixels);
+                job->pixels = NULL;
+                rc = ps_error_set(&job->err, PS_ERR_GL, NULL, "the GL context was lost (simulated for testing)");
+            }
+            pthread_mutex_lock(&p->lock);
+            w->info.frames++;
+            pthread_mutex_unlock(&p->lock);
+            if (rc == PS_ERR_GL) {
+                /* The context may be unusable: throw it away and build a new one, backing
+                 * off while that fails. The job itself fails (the client may retry). */
+                pthread_mutex_lock(&p->lock);
+                w->info.state = POOL_REBUILDING;
+                w->info.rebuilds++;
+                snprintf(w->info.error, sizeof w->info.error, "%s", job->err.message);
+                pthread_mutex_unlock(&p->lock);
+                fprintf(stderr, "primshade: worker %d: GL failure (%s); rebuilding its context\n", w->index,
+                        job->err.message);
+                to_encoder(p, job);
+                close_gl(&gl, &r);
+                int delay = 0;
+                while (!open_gl(w, &gl, &r, why, sizeof why)) {
+                    delay = delay ? (delay * 2 > 30 ? 30 : delay * 2) : 1;
+                    fprintf(stderr, "primshade: worker %d: cannot rebuild its context (%s); retrying in %d s\n",
+                            w->index, why, delay);
+                    pthread_mutex_lock(&p->lock);
+                    snprintf(w->info.error, sizeof w->info.error, "%s", why);
+                    struct timespec until;
+                    clock_gettime(CLOCK_REALTIME, &until);
+                    until.tv_sec += delay;
+                    if (!p->stopping) pthread_cond_timedwait(&p->wake, &p->lock, &until);
+                    bool give_up = p->stopping;
+                    pthread_mutex_unlock(&p->lock);
+                    if (give_up) goto out;
+                }
+                fprintf(stderr, "primshade: worker %d: context rebuilt (%s)\n", w->index, w->info.backend);
+                continue;
+            }
+        }
+        to_encoder(p, job);
+    }
+out:
+    close_gl(&gl, &r);
+    pthread_mutex_lock(&p->lock);
+    w->info.state = POOL_STOPPED;
+    pthread_mutex_unlock(&p->lock);
+    return NULL;
+}
+
+static void *encoder_main(void *arg)
+{
+    pool *p = arg;
+    for (;;) {
+        pthread_mutex_lock(&p->lock);
+        while (!p->enc_head && !p->workers_done) pthread_cond_wait(&p->enc_ready, &p->lock);
+        pool_job *job = p->enc_head;
+        if (job) {
+            p->enc_head = job->next;
+            if (!p->enc_head) p->enc_tail = NULL;
+            p->enc_queued--;
+            pthread_cond_signal(&p->enc_room);
+        }
+        pthread_mutex_unlock(&p->lock);
+        if (!job) break;
+        if (job->err.code == PS_OK && job->pixels) {
+            double t0 = now_ms();
+            image_encode(job->pixels, job->style.width, job->style.height, &job->encode, &job->data, &job->len,
+                         &job->err);
+            job->encode_ms = now_ms() - t0;
+        }
+        free(job->pixels);
+        job->pixels = NULL;
+        if (job->err.code == PS_OK && p->desc.metrics) {
+            metrics *m = p->desc.metrics;
+            metrics_observe(m, METRICS_STAGE_queue, job->queue_ms);
+            metrics_observe(m, METRICS_STAGE_mesh, job->mesh_ms);
+            metrics_observe(m, METRICS_STAGE_render, job->render_ms);
+            metrics_observe(m, METRICS_STAGE_readback, job->readback_ms);
+            metrics_observe(m, METRICS_STAGE_encode, job->encode_ms);
+            metrics_observe(m, METRICS_STAGE_total, now_ms() - job->t_submit);
+        }
+        finish_job(p, job);
+    }
+    return NULL;
+}
+
+pool *pool_create(const pool_desc *desc, ps_error *err)
+{
+    pool *p = calloc(1, sizeof *p);
+    if (!p) {
+        ps_error_set(err, PS_ERR_NOMEM, NULL, "out of memory");
+        return NULL;
+    }
+    p->desc = *desc;
+    p->nworkers = desc->workers > 0 ? desc->workers : 2;
+    p->nencoders = desc->encoders > 0 ? desc->encoders : 2;
+    if (p->desc.queue <= 0) p->desc.queue = 64;
+    p->enc_cap = 2 * p->nencoders;
+    pthread_mutex_init(&p->lock, NULL);
+    pthread_cond_init(&p->job_ready, NULL);
+    pthread_cond_init(&p->enc_ready, NULL);
+    pthread_cond_init(&p->enc_room, NULL);
+    pthread_cond_init(&p->wake, NULL);
+    p->workers = calloc((size_t)p->nworkers, sizeof *p->workers);
+    p->encoders = calloc((size_t)p->nencoders, sizeof *p->encoders);
+    if (!p->workers || !p->encoders) {
+        free(p->workers);
+        free(p->encoders);
+        free(p);
+        ps_error_set(err, PS_ERR_NOMEM, NULL, "out of memory");
+        return NULL;
+    }
+    for (int i = 0; i < p->nencoders; i++) pthread_create(&p->encoders[i], NULL, encoder_main, p);
+    for (int i = 0; i < p->nworkers; i++) {
+        p->workers[i].p = p;
+        p->workers[i].index = i;
+        p->workers[i].info.state = POOL_STARTING;
+        pthread_create(&p->workers[i].thread, NULL, worker_main, &p->workers[i]);
+    }
+    return p;
+}
+
+ps_code pool_submit(pool *p, pool_job *job)
+{
+    pthread_mutex_lock(&p->lock);
+    if (p->stopping || p->queued >= p->desc.queue) {
+        pthread_mutex_unlock(&p->lock);
+        if (p->desc.metrics) metrics_rejected(p->desc.metrics);
+        return PS_ERR_BUSY;
+    }
+    job->err = (ps_error){0};
+    job->data = NULL;
+    job->len = 0;
+    job->pixels = NULL;
+    job->t_submit = now_ms();
+    job->next = NULL;
+    if (p->tail) p->tail->next = job;
+    else p->head = job;
+    p->tail = job;
+    p->queued++;
+    p->in_flight++;
+    pthread_cond_signal(&p->job_ready);
+    pthread_mutex_unlock(&p->lock);
+    return PS_OK;
+}
+
+void pool_forget_mesh(pool *p, const char *key)
+{
+    pthread_mutex_lock(&p->lock);
+    for (int i = 0; i < p->nworkers; i++) {
+        forget_item *f = calloc(1, sizeof *f);
+        if (!f) continue;
+        snprintf(f->key, sizeof f->key, "%s", key);
+        f->next = p->workers[i].forget;
+        p->workers[i].forget = f;
+    }
+    pthread_cond_broadcast(&p->job_ready);
+    pthread_mutex_unlock(&p->lock);
+}
+
+int pool_info(pool *p, pool_worker_info *out, int max)
+{
+    pthread_mutex_lock(&p->lock);
+    for (int i = 0; i < p->nworkers && i < max; i++) out[i] = p->workers[i].info;
+    pthread_mutex_unlock(&p->lock);
+    return p->nworkers;
+}
+
+void pool_counts(pool *p, int *ready, int *starting, int *failed)
+{
+    int r = 0, s = 0, f = 0;
+    pthread_mutex_lock(&p->lock);
+    for (int i = 0; i < p->nworkers; i++) {
+        pool_worker_state st = p->workers[i].info.state;
+        r += st == POOL_READY;
+        s += st == POOL_STARTING;
+        f += st == POOL_FAILED;
+    }
+    pthread_mutex_unlock(&p->lock);
+    *ready = r;
+    *starting = s;
+    *failed = f;
+}
+
+void pool_depth(pool *p, int *queued, int *in_flight)
+{
+    pthread_mutex_lock(&p->lock);
+    *queued = p->queued;
+    *in_flight = p->in_flight;
+    pthread_mutex_unlock(&p->lock);
+}
+
+void pool_shutdown(pool *p)
+{
+    pthread_mutex_lock(&p->lock);
+    bool again = p->stopping;
+    p->stopping = true;
+    pthread_mutex_unlock(&p->lock);
+    if (again) return;
+    pthread_mutex_lock(&p->lock);
+    pthread_cond_broadcast(&p->job_ready);
+    pthread_cond_broadcast(&p->wake);
+    pthread_mutex_unlock(&p->lock);
+    for (int i = 0; i < p->nworkers; i++) pthread_join(p->workers[i].thread, NULL);
+    /* Jobs still queued when no worker ever started (or all gave up) fail here. */
+    pthread_mutex_lock(&p->lock);
+    pool_job *left = p->head;
+    p->head = p->tail = NULL;
+    p->queued = 0;
+    pthread_mutex_unlock(&p->lock);
+    while (left) {
+        pool_job *next = left->next;
+        ps_error_set(&left->err, PS_ERR_BUSY, NULL, "the daemon is shutting down");
+        to_encoder(p, left);
+        left = next;
+    }
+    pthread_mutex_lock(&p->lock);
+    p->workers_done = true;
+    pthread_cond_broadcast(&p->enc_ready);
+    pthread_mutex_unlock(&p->lock);
+    for (int i = 0; i < p->nencoders; i++) pthread_join(p->encoders[i], NULL);
+}
+
+void pool_destroy(pool *p)
+{
+    if (!p) return;
+    pool_shutdown(p);
+    for (int i = 0; i < p->nworkers; i++) {
+        forget_item *f = p->workers[i].forget;
+        while (f) {
+            forget_item *next = f->next;
+            free(f);
+            f = next;
+        }
+    }
+    pthread_cond_destroy(&p->job_ready);
+    pthread_cond_destroy(&p->enc_ready);
+    pthread_cond_destroy(&p->enc_room);
+    pthread_cond_destroy(&p->wake);
+    pthread_mutex_destroy(&p->lock);
+    free(p->workers);
+    free(p->encoders);
+    free(p);
+}

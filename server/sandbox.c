@@ -1,0 +1,332 @@
+/* sandbox.c — mesh import in a resource-limited child process. See sandbox.h.
+ *
+ * Wire format, child to parent, native byte order (same binary on both ends):
+ *   wire_head {magic, code}; on error: message[320], path[128];
+ *   on success: wire_mesh, then positions, normals, [uvs], [tangents], indices.
+ */
+#define _GNU_SOURCE
+#include "sandbox.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <spawn.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/prctl.h>
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#define WIRE_MAGIC 0x494d5350u /* "PSMI" */
+
+/* AddressSanitizer reserves terabytes of address space for its shadow memory, so a
+ * sanitizer build cannot run under RLIMIT_AS: there the memory limit is not applied (the
+ * CPU and wall-clock limits still are). */
+#if defined(__SANITIZE_ADDRESS__)
+#define SANDBOX_LIMIT_AS 0
+#else
+#define SANDBOX_LIMIT_AS 1
+#endif
+
+typedef struct wire_head {
+    uint32_t magic;
+    int32_t code;
+} wire_head;
+
+typedef struct wire_mesh {
+    uint32_t nvertices, ntriangles, has_uvs, has_tangents;
+    float bounds_min[3], bounds_max[3], center[3], radius;
+} wire_mesh;
+
+extern char **environ;
+
+/* ---------------------------------------------------------------- child side */
+
+static int write_all(int fd, const void *p, size_t n)
+{
+    const char *c = p;
+    while (n) {
+        ssize_t w = write(fd, c, n);
+        if (w < 0 && errno == EINTR) continue;
+        if (w <= 0) return -1;
+        c += w;
+        n -= (size_t)w;
+    }
+    return 0;
+}
+
+static void *read_file_bounded(const char *path, size_t *len)
+{
+    int fd = open(path, O_RDONLY | O_CLOEXEC);
+    if (fd < 0) return NULL;
+    struct stat st;
+    if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+        close(fd);
+        return NULL;
+    }
+    size_t size = (size_t)st.st_size;
+    char *buf = malloc(size ? size : 1);
+    size_t got = 0;
+    while (buf && got < size) {
+        ssize_t r = read(fd, buf + got, size - got);
+        if (r < 0 && errno == EINTR) continue;
+        if (r <= 0) break;
+        got += (size_t)r;
+    }
+    close(fd);
+    if (buf && got != size) {
+        free(buf);
+        return NULL;
+    }
+    *len = size;
+    return buf;
+}
+
+bool sandbox_memory_limited(void) { return SANDBOX_LIMIT_AS; }
+
+int sandbox_child_main(int argc, char **argv)
+{
+    if (argc != 8) {
+        fprintf(stderr, "primshade: --import-child MODE PATH HINT MEM CPU MAXV MAXT (internal)\n");
+        return 2;
+    }
+    const char *mode = argv[1], *path = argv[2], *hint = argv[3];
+    long long mem = atoll(argv[4]);
+    long cpu = atol(argv[5]);
+    mesh_limits limits = {.max_vertices = (uint32_t)strtoul(argv[6], NULL, 10),
+                          .max_triangles = (uint32_t)strtoul(argv[7], NULL, 10)};
+    /* Limits first, before a byte of the file is read. */
+    prctl(PR_SET_PDEATHSIG, SIGKILL);
+    struct rlimit rl = {(rlim_t)mem, (rlim_t)mem};
+    if (mem > 0 && SANDBOX_LIMIT_AS) setrlimit(RLIMIT_AS, &rl);
+    rl.rlim_cur = (rlim_t)cpu;
+    rl.rlim_max = (rlim_t)cpu + 1;  /* SIGXCPU at the soft limit, SIGKILL one second later */
+    if (cpu > 0) setrlimit(RLIMIT_CPU, &rl);
+    rl.rlim_cur = rl.rlim_max = 0;
+    setrlimit(RLIMIT_CORE, &rl);
+    setrlimit(RLIMIT_FSIZE, &rl);  /* the importer has no business writing files */
+
+    /* The result goes out on the original stdout; anything a library prints goes to
+     * stderr instead of corrupting the wire. */
+    int out = dup(1);
+    dup2(2, 1);
+    if (out < 0) return 1;
+
+    ps_error err = {0};
+    mesh *m = NULL;
+    if (!strcmp(hint, "-")) hint = NULL;
+    if (!strcmp(mode, "file")) {
+        m = mesh_import_file(path, hint, &limits, &err);
+    } else {
+        size_t len = 0;
+        void *data = read_file_bounded(path, &len);
+        if (!data)
+            ps_error_set(&err, PS_ERR_IO, NULL, "cannot read the mesh file");
+        else
+            m = mesh_import_memory(data, len, hint, &limits, &err);
+        free(data);
+    }
+    wire_head h = {WIRE_MAGIC, m ? PS_OK : (int32_t)err.code};
+    if (m == NULL && err.code == PS_OK) h.code = PS_ERR_MESH;
+    if (write_all(out, &h, sizeof h)) return 1;
+    if (!m) {
+        if (write_all(out, err.message, sizeof err.message) || write_all(out, err.path, sizeof err.path)) return 1;
+        return 0;
+    }
+    wire_mesh w = {m->nvertices, m->ntriangles, m->uvs != NULL, m->tangents != NULL, {0}, {0}, {0}, m->radius};
+    memcpy(w.bounds_min, m->bounds_min, sizeof w.bounds_min);
+    memcpy(w.bounds_max, m->bounds_max, sizeof w.bounds_max);
+    memcpy(w.center, m->center, sizeof w.center);
+    size_t nv = m->nvertices;
+    if (write_all(out, &w, sizeof w) || write_all(out, m->positions, nv * 3 * sizeof(float)) ||
+        write_all(out, m->normals, nv * 3 * sizeof(float)) ||
+        (m->uvs && write_all(out, m->uvs, nv * 2 * sizeof(float))) ||
+        (m->tangents && write_all(out, m->tangents, nv * 4 * sizeof(float))) ||
+        write_all(out, m->indices, (size_t)m->ntriangles * 3 * sizeof(uint32_t)))
+        return 1;
+    mesh_free(m);
+    close(out);
+    return 0;
+}
+
+/* ---------------------------------------------------------------- parent side */
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
+}
+
+/* Reads exactly n bytes before the deadline; 0 ok, -1 EOF/error, -2 timeout. */
+static int read_exact(int fd, void *p, size_t n, double deadline)
+{
+    char *c = p;
+    while (n) {
+        double left = deadline - now_s();
+        if (left <= 0) return -2;
+        struct pollfd pfd = {fd, POLLIN, 0};
+        int r = poll(&pfd, 1, (int)(left * 1000) + 1);
+        if (r < 0 && errno == EINTR) continue;
+        if (r == 0) return -2;
+        if (r < 0) return -1;
+        ssize_t got = read(fd, c, n);
+        if (got < 0 && (errno == EINTR || errno == EAGAIN)) continue;
+        if (got <= 0) return -1;
+        c += got;
+        n -= (size_t)got;
+    }
+    return 0;
+}
+
+static float *read_floats(int fd, size_t count, double deadline, int *rc)
+{
+    float *a = malloc(count * sizeof(float));
+    if (!a) {
+        *rc = -3;
+        return NULL;
+    }
+    *rc = read_exact(fd, a, count * sizeof(float), deadline);
+    if (*rc) {
+        free(a);
+        return NULL;
+    }
+    return a;
+}
+
+mesh *sandbox_import(const char *path, const char *hint, sandbox_mode mode, const sandbox_desc *desc,
+                     ps_error *err)
+{
+    static const sandbox_desc none = {0};
+    if (!desc) desc = &none;
+    long long mem = desc->memory_bytes ? desc->memory_bytes : 2048LL * 1024 * 1024;
+    int cpu = desc->cpu_seconds ? desc->cpu_seconds : 30;
+    int timeout = desc->timeout_seconds ? desc->timeout_seconds : 60;
+    uint32_t maxv = desc->limits.max_vertices ? desc->limits.max_vertices : 4000000;
+    uint32_t maxt = desc->limits.max_triangles ? desc->limits.max_triangles : 4000000;
+
+    char a_mem[32], a_cpu[32], a_v[32], a_t[32];
+    snprintf(a_mem, sizeof a_mem, "%lld", mem);
+    snprintf(a_cpu, sizeof a_cpu, "%d", cpu);
+    snprintf(a_v, sizeof a_v, "%u", maxv);
+    snprintf(a_t, sizeof a_t, "%u", maxt);
+    char *argv[] = {"primshade", "serve", "--import-child", mode == SANDBOX_FILE ? "file" : "memory",
+                    (char *)path, (char *)(hint && hint[0] ? hint : "-"), a_mem, a_cpu, a_v, a_t, NULL};
+
+    int pfd[2];
+    if (pipe2(pfd, O_CLOEXEC) != 0) {
+        ps_error_set(err, PS_ERR_INTERNAL, NULL, "cannot create a pipe for the importer: %s", strerror(errno));
+        return NULL;
+    }
+    posix_spawn_file_actions_t fa;
+    posix_spawnattr_t attr;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_adddup2(&fa, pfd[1], 1);
+    posix_spawn_file_actions_addclosefrom_np(&fa, 3);
+    posix_spawnattr_init(&attr);
+    /* The daemon blocks SIGTERM/SIGINT in every thread (the main thread waits for them);
+     * the child must not inherit that mask, nor ignored SIGPIPE. */
+    sigset_t empty, defaults;
+    sigemptyset(&empty);
+    sigemptyset(&defaults);
+    sigaddset(&defaults, SIGPIPE);
+    sigaddset(&defaults, SIGTERM);
+    sigaddset(&defaults, SIGINT);
+    posix_spawnattr_setsigmask(&attr, &empty);
+    posix_spawnattr_setsigdefault(&attr, &defaults);
+    posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
+    pid_t pid;
+    int rc = posix_spawn(&pid, "/proc/self/exe", &fa, &attr, argv, environ);
+    posix_spawn_file_actions_destroy(&fa);
+    posix_spawnattr_destroy(&attr);
+    close(pfd[1]);
+    if (rc != 0) {
+        close(pfd[0]);
+        ps_error_set(err, PS_ERR_INTERNAL, NULL, "cannot start the importer process: %s", strerror(rc));
+        return NULL;
+    }
+
+    double deadline = now_s() + timeout;
+    int fd = pfd[0];
+    mesh *m = NULL;
+    wire_head h;
+    int r = read_exact(fd, &h, sizeof h, deadline);
+    if (r == 0 && h.magic != WIRE_MAGIC) r = -1;
+    if (r == 0 && h.code != PS_OK) {
+        char msg[320], where[128];
+        r = read_exact(fd, msg, sizeof msg, deadline);
+        if (r == 0) r = read_exact(fd, where, sizeof where, deadline);
+        if (r == 0) {
+            msg[sizeof msg - 1] = where[sizeof where - 1] = '\0';
+            ps_code code = (h.code > 0 && h.code < PS_ERR_COUNT_) ? (ps_code)h.code : PS_ERR_MESH;
+            /* The child's I/O error reading its own input is the daemon's problem, not the
+             * client's; everything else is about the file. */
+            ps_error_set(err, code, where[0] ? where : NULL, "%s", msg);
+            r = 1;
+        }
+    } else if (r == 0) {
+        wire_mesh w;
+        r = read_exact(fd, &w, sizeof w, deadline);
+        if (r == 0 && (w.nvertices > maxv || w.ntriangles > maxt)) {
+            ps_error_set(err, PS_ERR_TOO_LARGE, NULL, "the mesh has %u vertices and %u triangles (limits %u and %u)",
+                         w.nvertices, w.ntriangles, maxv, maxt);
+            r = 1;
+        }
+        if (r == 0) {
+            m = calloc(1, sizeof *m);
+            if (!m) r = -3;
+        }
+        if (r == 0) {
+            size_t nv = w.nvertices, nt = w.ntriangles;
+            m->nvertices = w.nvertices;
+            m->ntriangles = w.ntriangles;
+            memcpy(m->bounds_min, w.bounds_min, sizeof m->bounds_min);
+            memcpy(m->bounds_max, w.bounds_max, sizeof m->bounds_max);
+            memcpy(m->center, w.center, sizeof m->center);
+            m->radius = w.radius;
+            m->positions = read_floats(fd, nv * 3, deadline, &r);
+            if (r == 0) m->normals = read_floats(fd, nv * 3, deadline, &r);
+            if (r == 0 && w.has_uvs) m->uvs = read_floats(fd, nv * 2, deadline, &r);
+            if (r == 0 && w.has_tangents) m->tangents = read_floats(fd, nv * 4, deadline, &r);
+            if (r == 0) {
+                m->indices = malloc(nt * 3 * sizeof(uint32_t) + 1);
+                r = m->indices ? read_exact(fd, m->indices, nt * 3 * sizeof(uint32_t), deadline) : -3;
+            }
+        }
+    }
+    if (r == -2) kill(pid, SIGKILL);
+    close(fd);
+    int status = 0;
+    while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+    }
+    if (r != 0 && m) {
+        mesh_free(m);
+        m = NULL;
+    }
+    if (r == -2) {
+        ps_error_set(err, PS_ERR_MESH, NULL, "importing the mesh took longer than %d s; it was stopped", timeout);
+    } else if (r == -3) {
+        ps_error_set(err, PS_ERR_NOMEM, NULL, "out of memory reading the imported mesh");
+    } else if (r == -1) {
+        if (WIFSIGNALED(status) && (WTERMSIG(status) == SIGXCPU || WTERMSIG(status) == SIGKILL))
+            ps_error_set(err, PS_ERR_MESH, NULL, "importing the mesh used more than %d s of CPU; it was stopped", cpu);
+        else if (WIFSIGNALED(status))
+            ps_error_set(err, PS_ERR_MESH, NULL,
+                         "the importer crashed on this file (signal %d; the memory limit is %lld MiB)",
+                         WTERMSIG(status), mem / (1024 * 1024));
+        else
+            ps_error_set(err, PS_ERR_MESH, NULL, "the importer failed on this file (exit status %d)",
+                         WIFEXITED(status) ? WEXITSTATUS(status) : -1);
+    }
+    if (m && mesh_check(m, &desc->limits, err) != PS_OK) {
+        mesh_free(m);
+        m = NULL;
+    }
+    return m;
+}

@@ -1,0 +1,206 @@
+/* serve.c — `primshade serve`: builds the daemon out of its modules, runs it until
+ * SIGTERM/SIGINT, and takes it down in order (stop accepting, finish what is in flight,
+ * stop the workers, exit 0).
+ *
+ * Start-up is quick on purpose: the HTTP server listens at once while the workers open
+ * their GL contexts concurrently (/readyz answers 503 until one is up). When no worker
+ * can open a context, the daemon exits 1 with the reason, which names every backend
+ * tried.
+ *
+ * Does: wiring, signals, start-up and shut-down order. Does NOT: handle requests (api.c).
+ */
+#define _GNU_SOURCE
+#include <errno.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "api.h"
+#include "commands.h"
+#include "config.h"
+#include "http.h"
+#include "sandbox.h"
+
+static void usage(FILE *f)
+{
+    fprintf(f, "usage: primshade serve [OPTIONS]\n\n"
+               "The shading-preview HTTP daemon (docs/API.md). Every option may also be given in\n"
+               "the environment as PRIMSHADE_<NAME>; flags win over the environment.\n\n");
+    config_print_help(f);
+    fprintf(f, "\n  --list-routes               print the route table and exit\n"
+               "  --help-markdown             print the options as a Markdown table and exit\n"
+               "  --help                      this text\n");
+}
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
+}
+
+/* Waits until no request is in flight, or the deadline passes; true when drained. */
+static bool drain(http_server *h, double seconds)
+{
+    double until = now_s() + seconds;
+    while (http_active(h) > 0) {
+        if (now_s() > until) return false;
+        usleep(10 * 1000);
+    }
+    return true;
+}
+
+int serve_main(int argc, char **argv)
+{
+    if (argc >= 2 && !strcmp(argv[1], "--import-child")) return sandbox_child_main(argc - 1, argv + 1);
+
+    static config cfg;
+    config_defaults(&cfg);
+    bool *skip = calloc((size_t)argc + 1, sizeof *skip);
+    char msg[512];
+    if (!skip) return 1;
+    if (!config_parse(&cfg, argc, argv, skip, msg, sizeof msg)) {
+        fprintf(stderr, "primshade serve: %s\n", msg);
+        free(skip);
+        return 2;
+    }
+    for (int i = 1; i < argc; i++) {
+        if (skip[i]) continue;
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
+            usage(stdout);
+        } else if (!strcmp(argv[i], "--help-markdown")) {
+            config_print_markdown(stdout);
+        } else if (!strcmp(argv[i], "--list-routes")) {
+            http_print_routes(api_routes, api_nroutes, stdout);
+        } else {
+            fprintf(stderr, "primshade serve: unknown argument '%s' (see --help)\n", argv[i]);
+            free(skip);
+            return 2;
+        }
+        free(skip);
+        return 0;
+    }
+    free(skip);
+
+    gl_backend_kind kind;
+    if (!gl_backend_parse_kind(cfg.backend, &kind)) {
+        fprintf(stderr, "primshade serve: --backend: expected auto, egl or osmesa, got \"%s\"\n", cfg.backend);
+        return 2;
+    }
+    /* llvmpipe reads LP_NUM_THREADS when a context is created, so it is set before any. */
+    if (cfg.llvmpipe_threads > 0 && !getenv("LP_NUM_THREADS")) {
+        char n[16];
+        snprintf(n, sizeof n, "%ld", cfg.llvmpipe_threads);
+        setenv("LP_NUM_THREADS", n, 1);
+    }
+
+    /* Every thread created from here on inherits this mask: the signals are taken by
+     * sigtimedwait below, never by an asynchronous handler in some random thread. */
+    sigset_t stop;
+    sigemptyset(&stop);
+    sigaddset(&stop, SIGINT);
+    sigaddset(&stop, SIGTERM);
+    pthread_sigmask(SIG_BLOCK, &stop, NULL);
+    signal(SIGPIPE, SIG_IGN);
+
+    config_log(&cfg, stderr);
+    if (!sandbox_memory_limited())
+        fprintf(stderr, "primshade: warning: sanitizer build: mesh imports run without the memory limit\n");
+
+    static api a;
+    memset(&a, 0, sizeof a);
+    a.cfg = &cfg;
+    a.limits = (style_limits){.max_pixels = cfg.max_pixels, .max_layers = (int)cfg.max_layers,
+                              .max_lights = (int)cfg.max_lights, .max_stops = (int)cfg.max_stops,
+                              .max_depth = (int)cfg.max_depth};
+    mesh_limits ml = {.max_vertices = (uint32_t)cfg.max_vertices, .max_triangles = (uint32_t)cfg.max_triangles};
+    a.sandbox = (sandbox_desc){.memory_bytes = cfg.import_memory, .cpu_seconds = (int)cfg.import_cpu,
+                               .timeout_seconds = (int)cfg.import_timeout, .limits = ml};
+    a.encode = (image_encode_desc){.png_level = cfg.png_level ? (int)cfg.png_level : -1,
+                                   .jpeg_quality = (int)cfg.jpeg_quality};
+    if (cfg.web_dir[0] && !realpath(cfg.web_dir, a.web_dir)) {
+        fprintf(stderr, "primshade: warning: web folder %s: %s (GET / will answer 404)\n", cfg.web_dir, strerror(errno));
+        a.web_dir[0] = '\0';
+    }
+    api_init_renderer_id(&a);
+    a.metrics = metrics_create(api_gauges, &a);
+    ps_error err = {0};
+    a.store = store_open(cfg.data_dir, api_rescan_mesh, &a, &err);
+    if (!a.store) {
+        fprintf(stderr, "primshade: %s\n", err.message);
+        metrics_free(a.metrics);
+        return 1;
+    }
+    a.meshref = (meshref_desc){.mesh_dir = cfg.mesh_dir[0] ? cfg.mesh_dir : NULL,
+                               .store_dir = store_mesh_dir(a.store), .limits = ml};
+    a.cache = cache_create((size_t)cfg.cache_bytes);
+    a.meshes = meshcache_create((size_t)cfg.mesh_cache_bytes, api_load_mesh, &a);
+    pool_desc pd = {.workers = (int)cfg.workers, .encoders = (int)cfg.encoders, .queue = (int)cfg.queue,
+                    .backend = {.kind = kind, .prefer_software = cfg.software},
+                    .render = {.mesh_cache_bytes = (size_t)cfg.gpu_mesh_cache_bytes},
+                    .meshes = a.meshes, .metrics = a.metrics, .fail_gl_every = (int)cfg.test_fail_gl_every};
+    a.pool = pool_create(&pd, &err);
+    if (!a.pool) {
+        fprintf(stderr, "primshade: %s\n", err.message);
+        return 1;
+    }
+    http_desc hd = {.routes = api_routes, .nroutes = api_nroutes, .listen = cfg.listen,
+                    .threads = (int)cfg.http_threads, .max_connections = (int)cfg.max_connections,
+                    .connection_timeout = (int)cfg.connection_timeout, .request_timeout = (int)cfg.request_timeout,
+                    .max_header_bytes = (size_t)cfg.max_header_bytes, .max_body_bytes = (size_t)cfg.max_style_bytes,
+                    .max_spool_bytes = (size_t)cfg.max_upload_bytes, .spool_dir = store_tmp_dir(a.store),
+                    .token = cfg.token, .cors_origin = cfg.cors_origin, .access_log = cfg.access_log,
+                    .retry_after = (int)cfg.retry_after, .metrics = a.metrics, .app = &a};
+    http_server *h = http_start(&hd, &err);
+    if (!h) {
+        fprintf(stderr, "primshade: %s\n", err.message);
+        pool_destroy(a.pool);
+        return 1;
+    }
+    fprintf(stderr, "primshade: listening on %s\n", http_url(h));
+
+    int code = 0;
+    bool announced = false;
+    for (;;) {
+        struct timespec tick = {0, 50 * 1000 * 1000};
+        int sig = sigtimedwait(&stop, NULL, &tick);
+        if (sig == SIGINT || sig == SIGTERM) {
+            fprintf(stderr, "primshade: %s: finishing in-flight requests\n", sig == SIGINT ? "SIGINT" : "SIGTERM");
+            break;
+        }
+        int ready, starting, failed;
+        pool_counts(a.pool, &ready, &starting, &failed);
+        if (ready && !announced) {
+            pool_worker_info info[1];
+            pool_info(a.pool, info, 1);
+            fprintf(stderr, "primshade: ready: %d of %d workers up (%s, %s)\n", ready, ready + starting + failed,
+                    info[0].backend[0] ? info[0].backend : "?", info[0].renderer);
+            announced = true;
+        }
+        if (!ready && !starting && failed) {
+            pool_worker_info info[1];
+            pool_info(a.pool, info, 1);
+            fprintf(stderr, "primshade: no GL context could be created: %s\n", info[0].error);
+            code = 1;
+            break;
+        }
+    }
+
+    http_quiesce(h);
+    if (!drain(h, (double)cfg.drain_timeout))
+        fprintf(stderr, "primshade: %d requests still in flight after %ld s\n", http_active(h), cfg.drain_timeout);
+    pool_shutdown(a.pool);  /* answers whatever was still queued; refuses new jobs */
+    drain(h, 5.0);
+    http_stop(h);
+    pool_destroy(a.pool);
+    a.pool = NULL;
+    meshcache_free(a.meshes);
+    cache_free(a.cache);
+    store_close(a.store);
+    metrics_free(a.metrics);
+    fprintf(stderr, "primshade: stopped\n");
+    return code;
+}
