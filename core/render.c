@@ -579,6 +579,9 @@ static void bind_masks(render_ctx *r, const render_options *opts)
     GladGLContext *gl = r->gl;
     for (int k = 0; k < STYLE_MAX_MASKS; k++) {
         const render_mask *m = opts && k < opts->nmasks ? &opts->masks[k] : NULL;
+        /* the unit first: creating the texture binds it, and must not displace another
+         * pass input bound on the active unit */
+        gl->ActiveTexture(GL_TEXTURE0 + 5 + (GLenum)k);
         if (!r->tex_mask[k]) {
             gl->GenTextures(1, &r->tex_mask[k]);
             gl->BindTexture(GL_TEXTURE_2D, r->tex_mask[k]);
@@ -589,7 +592,6 @@ static void bind_masks(render_ctx *r, const render_options *opts)
             const uint8_t zero[4] = {0, 0, 0, 255};
             gl->TexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, 1, 1, 0, GL_RGBA, GL_UNSIGNED_BYTE, zero);
         }
-        gl->ActiveTexture(GL_TEXTURE0 + 5 + (GLenum)k);
         gl->BindTexture(GL_TEXTURE_2D, r->tex_mask[k]);
         gl->Uniform1i(r->loc.s_mask[k], 5 + k);
         if (!m || !m->rgba) {

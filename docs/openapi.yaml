@@ -107,6 +107,39 @@ paths:
         "415": {$ref: "#/components/responses/Error"}
         "422": {$ref: "#/components/responses/Error"}
         "503": {$ref: "#/components/responses/Busy"}
+  /v1/render/sequence:
+    post:
+      summary: Render a keyframed style as an animated PNG
+      description: |
+        The body is a style document whose keyframes (`{"keys": ...}` values) are rendered
+        at the times from, from + 1/fps, ... up to to (seconds) into one animated PNG
+        (APNG: every browser shows it in an `<img>`; viewers without APNG show the first
+        frame). At most 240 frames and 64 Mi pixels in all. Carries `ETag` and
+        `Cache-Control` like /v1/render.
+      parameters:
+        - {name: from, in: query, required: false, description: "first time, seconds (default 0)", schema: {type: number}}
+        - {name: to, in: query, required: false, description: "last time, seconds (default 1)", schema: {type: number}}
+        - {name: fps, in: query, required: false, description: "frames per second, 0.1..120 (default 12)", schema: {type: number}}
+        - $ref: "#/components/parameters/ifNoneMatch"
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema: {$ref: "#/components/schemas/Style"}
+      responses:
+        "200":
+          description: the animation
+          content:
+            image/apng:
+              schema: {type: string, format: binary}
+        "304": {$ref: "#/components/responses/NotModified"}
+        "400": {$ref: "#/components/responses/Error"}
+        "404": {$ref: "#/components/responses/Error"}
+        "411": {$ref: "#/components/responses/Error"}
+        "413": {$ref: "#/components/responses/Error"}
+        "415": {$ref: "#/components/responses/Error"}
+        "422": {$ref: "#/components/responses/Error"}
+        "503": {$ref: "#/components/responses/Busy"}
   /v1/validate:
     post:
       summary: Validate a style document

@@ -7,6 +7,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <pthread.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -16,6 +17,7 @@
 
 #include <jansson.h>
 
+#include "http_parse.h"
 #include "image.h"
 #include "sha256.h"
 
@@ -74,9 +76,8 @@ static json_t *entry_json(const store_entry *e)
 /* Is the request's Content-Type one a style document may come with? Absent, JSON,
  * text/plain, or application/x-www-form-urlencoded: what `curl --data-binary @style.json`
  * sends unless told otherwise (the body is parsed as JSON all the same). */
-static bool json_content_type(http_req *r)
+bool api_json_content_type(const char *ct)
 {
-    const char *ct = http_header(r, "Content-Type");
     if (!ct || !ct[0]) return true;
     size_t n = strcspn(ct, "; ");
     return (n == 16 && !strncasecmp(ct, "application/json", 16)) || (n == 10 && !strncasecmp(ct, "text/plain", 10)) ||
@@ -86,7 +87,7 @@ static bool json_content_type(http_req *r)
 
 /* base64url (RFC 4648 section 5), padding optional; the standard alphabet's + and /
  * are accepted too. Returns a malloc'd NUL-terminated buffer or NULL when malformed. */
-static char *base64url_decode(const char *in, size_t *out_len)
+char *api_base64url_decode(const char *in, size_t *out_len)
 {
     size_t n = strlen(in);
     while (n && in[n - 1] == '=') n--;
@@ -319,7 +320,7 @@ static const char *style_text(api *a, http_req *r, size_t *len, char **owned)
                              http_path(r));
             return NULL;
         }
-        *owned = base64url_decode(q, len);
+        *owned = api_base64url_decode(q, len);
         if (!*owned) {
             http_reply_error(r, 400, "bad_request", "style", "?style= is not base64url (RFC 4648, section 5)");
             return NULL;
@@ -333,7 +334,7 @@ static const char *style_text(api *a, http_req *r, size_t *len, char **owned)
         }
         return *owned;
     }
-    if (!json_content_type(r)) {
+    if (!api_json_content_type(http_header(r, "Content-Type"))) {
         http_reply_error(r, 415, "unsupported", NULL, "a style is sent as application/json, not %s",
                          http_header(r, "Content-Type"));
         return NULL;
@@ -395,7 +396,18 @@ static int pick_format(http_req *r)
         http_reply_error(r, 415, "unsupported", "format", "unknown format \"%.40s\" (png, jpeg, tiff, exr)", q);
         return -1;
     }
-    const char *accept = http_header(r, "Accept");
+    const char *mimes[NFORMATS];
+    for (size_t i = 0; i < NFORMATS; i++) mimes[i] = formats[i].mime;
+    int best = api_accept_pick(http_header(r, "Accept"), mimes, (int)NFORMATS);
+    if (best < 0) {
+        http_reply_error(r, 406, "not_acceptable", NULL, "renders are image/png, image/jpeg, image/tiff or image/x-exr; "
+                         "the Accept header allows none of them");
+    }
+    return best;
+}
+
+int api_accept_pick(const char *accept, const char *const *mimes, int nmimes)
+{
     if (!accept || !accept[0]) return 0;
     double best_q = 0;
     int best = -1;
@@ -415,23 +427,19 @@ static int pick_format(http_req *r)
             *semi = '\0';
         }
         for (char *e = item + strlen(item); e > item && e[-1] == ' '; e--) e[-1] = '\0';
-        for (size_t i = 0; i < NFORMATS; i++) {
-            bool match = !strcasecmp(item, formats[i].mime) || !strcasecmp(item, "image/*") || !strcmp(item, "*/*");
-            if (match && qv > 0 && (qv > best_q || (qv == best_q && (int)i < best))) {
+        for (int i = 0; i < nmimes; i++) {
+            bool match = !strcasecmp(item, mimes[i]) || !strcasecmp(item, "image/*") || !strcmp(item, "*/*");
+            if (match && qv > 0 && (qv > best_q || (qv == best_q && i < best))) {
                 best_q = qv;
-                best = (int)i;
+                best = i;
             }
         }
-    }
-    if (best < 0) {
-        http_reply_error(r, 406, "not_acceptable", NULL, "renders are image/png, image/jpeg, image/tiff or image/x-exr; "
-                         "the Accept header allows none of them");
     }
     return best;
 }
 
 /* true when If-None-Match lists etag (or is *). */
-static bool etag_matches(const char *inm, const char *etag)
+bool api_etag_matches(const char *inm, const char *etag)
 {
     if (!inm) return false;
     size_t n = strlen(etag);
@@ -451,7 +459,58 @@ typedef struct render_req {
     api *a;
     char etag[72];
     int format;
+    const char *mime;
 } render_req;
+
+/* The frames of POST /v1/render/sequence: ?from=&to=&fps= (seconds; defaults 0, 1, 12),
+ * at most SEQUENCE_MAX_FRAMES frames and SEQUENCE_MAX_PIXELS pixels in all. Replies and
+ * returns false when they are out of range. */
+#define SEQUENCE_MAX_FRAMES 240
+#define SEQUENCE_MAX_PIXELS (64L * 1024 * 1024)
+
+static bool query_number(http_req *r, const char *name, double lo, double hi, double *out)
+{
+    const char *q = http_query(r, name);
+    if (!q) return true;
+    char *end;
+    double v = strtod(q, &end);
+    if (!*q || *end || !(v >= lo && v <= hi)) {
+        char path[16];
+        snprintf(path, sizeof path, "?%s", name);
+        http_reply_error(r, 400, "bad_request", path, "must be a number in [%g, %g], got \"%.40s\"", lo, hi, q);
+        return false;
+    }
+    *out = v;
+    return true;
+}
+
+static bool sequence_frames(api *a, http_req *r, const style *s, pool_job *job)
+{
+    (void)a;
+    double from = 0, to = 1, fps = 12;
+    if (!query_number(r, "from", -1e6, 1e6, &from) || !query_number(r, "to", -1e6, 1e6, &to) ||
+        !query_number(r, "fps", 0.1, 120, &fps))
+        return false;
+    if (to < from) {
+        http_reply_error(r, 400, "bad_request", "?to", "must be >= from (%g), got %g", from, to);
+        return false;
+    }
+    double n = floor((to - from) * fps + 1e-9) + 1;
+    if (n > SEQUENCE_MAX_FRAMES) {
+        http_reply_error(r, 413, "too_large", "?fps", "(to - from) x fps gives %.0f frames; the limit is %d", n,
+                         SEQUENCE_MAX_FRAMES);
+        return false;
+    }
+    if (n * s->width * s->height > (double)SEQUENCE_MAX_PIXELS) {
+        http_reply_error(r, 413, "too_large", "width", "%.0f frames of %dx%d exceed %ld pixels in all", n, s->width,
+                         s->height, SEQUENCE_MAX_PIXELS);
+        return false;
+    }
+    job->frames = (int)n;
+    job->t0 = (float)from;
+    job->dt = (float)(1.0 / fps);
+    return true;
+}
 
 static void add_render_headers(api *a, http_req *r, const char *etag)
 {
@@ -474,18 +533,20 @@ static void render_done(pool_job *job)
         char timing[256];
         snprintf(timing, sizeof timing, "queue;dur=%.2f, mesh;dur=%.2f, render;dur=%.2f, readback;dur=%.2f, encode;dur=%.2f",
                  job->queue_ms, job->mesh_ms, job->render_ms, job->readback_ms, job->encode_ms);
-        cache_put(a->cache, rr->etag, job->data, job->len, formats[rr->format].mime);
+        cache_put(a->cache, rr->etag, job->data, job->len, rr->mime);
         add_render_headers(a, r, rr->etag);
         http_add_header(r, "Server-Timing", timing);
         http_add_header(r, "X-Cache", "miss");
-        http_reply(r, 200, formats[rr->format].mime, job->data, job->len);
+        http_reply(r, 200, rr->mime, job->data, job->len);
         job->data = NULL;
     }
     free(job->data);
     free(rr);
 }
 
-static void h_render(http_req *r)
+/* POST/GET /v1/render and POST /v1/render/sequence: one path, which differs only in the
+ * frames and the format. */
+static void render_request(http_req *r, bool sequence)
 {
     api *a = http_app(r);
     size_t len;
@@ -508,10 +569,20 @@ static void h_render(http_req *r)
         return;
     }
     free(owned);
-    rr->format = pick_format(r);
-    if (rr->format < 0) {
-        free(rr);
-        return;
+    if (sequence) {
+        rr->format = 0;
+        rr->mime = "image/apng";
+        if (!sequence_frames(a, r, &job->style, job)) {
+            free(rr);
+            return;
+        }
+    } else {
+        rr->format = pick_format(r);
+        if (rr->format < 0) {
+            free(rr);
+            return;
+        }
+        rr->mime = formats[rr->format].mime;
     }
     char *canon = style_to_json(&job->style);
     if (!canon) {
@@ -526,8 +597,9 @@ static void h_render(http_req *r)
     char hex[65], extra[128];
     sha256_init(&c);
     sha256_update(&c, canon, strlen(canon));
-    snprintf(extra, sizeof extra, "\n%s\n%s\npng%d jpeg%d\n", a->renderer_id, formats[rr->format].name,
-             a->encode.png_level, a->encode.jpeg_quality);
+    snprintf(extra, sizeof extra, "\n%s\n%s\npng%d jpeg%d\nframes %d %.9g %.9g\n", a->renderer_id,
+             sequence ? "apng" : formats[rr->format].name, a->encode.png_level, a->encode.jpeg_quality, job->frames,
+             (double)job->t0, (double)job->dt);
     sha256_update(&c, job->mesh_key, strlen(job->mesh_key));
     sha256_update(&c, extra, strlen(extra));
     sha256_final(&c, d);
@@ -535,7 +607,7 @@ static void h_render(http_req *r)
     free(canon);
     snprintf(rr->etag, sizeof rr->etag, "\"%.64s\"", hex);
 
-    if (etag_matches(http_header(r, "If-None-Match"), rr->etag)) {
+    if (api_etag_matches(http_header(r, "If-None-Match"), rr->etag)) {
         add_render_headers(a, r, rr->etag);
         http_reply(r, 304, NULL, NULL, 0);
         free(rr);
@@ -569,6 +641,9 @@ static void h_render(http_req *r)
         free(rr);
     }
 }
+
+static void h_render(http_req *r) { render_request(r, false); }
+static void h_render_sequence(http_req *r) { render_request(r, true); }
 
 /* ------------------------------------------------------------------ meshes */
 
@@ -682,9 +757,7 @@ static void h_mesh_get(http_req *r)
     run_deferred(a, r, mesh_info_deferred);
 }
 
-/* The format of an upload: ?format=, else Content-Type, else sniffed from the bytes.
- * "" lets the importer sniff. false after replying 415. */
-static bool upload_format(http_req *r, const char *path, char *fmt, size_t n)
+int api_upload_type(const char *ct, char *fmt, size_t n)
 {
     static const struct { const char *mime, *fmt; } types[] = {
         {"model/obj", "obj"}, {"text/x-obj", "obj"}, {"model/stl", "stl"}, {"application/sla", "stl"},
@@ -692,6 +765,45 @@ static bool upload_format(http_req *r, const char *path, char *fmt, size_t n)
         {"model/ply", "ply"}, {"application/ply", "ply"}, {"model/off", "off"},
         {"model/gltf+json", "gltf"}, {"model/gltf-binary", "glb"},
     };
+    fmt[0] = '\0';
+    if (!ct || !ct[0]) return 0;
+    size_t len = strcspn(ct, "; ");
+    for (size_t i = 0; i < sizeof types / sizeof types[0]; i++)
+        if (strlen(types[i].mime) == len && !strncasecmp(ct, types[i].mime, len)) {
+            snprintf(fmt, n, "%s", types[i].fmt);
+            return 1;
+        }
+    bool generic = (len == 24 && !strncasecmp(ct, "application/octet-stream", len)) ||
+                   (len == 10 && !strncasecmp(ct, "text/plain", len)) ||
+                   (len == 33 && !strncasecmp(ct, "application/x-www-form-urlencoded", len));
+    return generic ? 0 : -1;
+}
+
+void api_sniff_mesh(const char *data, size_t got, long long size, char *fmt, size_t n)
+{
+    char head[512] = {0};
+    if (got > sizeof head - 1) got = sizeof head - 1;
+    memcpy(head, data, got);
+    fmt[0] = '\0';
+    if (got == 0) return;
+    const char *h = head;
+    while (*h == ' ' || *h == '\t' || *h == '\r' || *h == '\n') h++;
+    if (!memcmp(head, "glTF", 4)) snprintf(fmt, n, "glb");
+    else if (!strncmp(head, "ply", 3) && (head[3] == '\n' || head[3] == '\r')) snprintf(fmt, n, "ply");
+    else if (!strncmp(h, "OFF", 3) || !strncmp(h, "COFF", 4) || !strncmp(h, "NOFF", 4)) snprintf(fmt, n, "off");
+    else if (got >= 84 && size == 84 + 50LL * ((unsigned char)head[80] | (unsigned char)head[81] << 8 |
+                                               (unsigned char)head[82] << 16 | (long long)(unsigned char)head[83] << 24))
+        snprintf(fmt, n, "stl");
+    else if (!strncmp(h, "solid", 5)) snprintf(fmt, n, "stl");
+    else if (*h == '{') snprintf(fmt, n, "gltf");
+    else if (strstr(head, "\nv ") || !strncmp(h, "v ", 2) || strstr(head, "\nf ") || strstr(head, "mtllib"))
+        snprintf(fmt, n, "obj");
+}
+
+/* The format of an upload: ?format=, else Content-Type, else sniffed from the bytes.
+ * "" lets the importer sniff. false after replying 415. */
+static bool upload_format(http_req *r, const char *path, char *fmt, size_t n)
+{
     static const char *const fmts[] = {"obj", "stl", "ply", "off", "gltf", "glb", NULL};
     fmt[0] = '\0';
     const char *q = http_query(r, "format");
@@ -705,43 +817,22 @@ static bool upload_format(http_req *r, const char *path, char *fmt, size_t n)
         return false;
     }
     const char *ct = http_header(r, "Content-Type");
-    if (ct && ct[0]) {
-        size_t len = strcspn(ct, "; ");
-        for (size_t i = 0; i < sizeof types / sizeof types[0]; i++)
-            if (strlen(types[i].mime) == len && !strncasecmp(ct, types[i].mime, len)) {
-                snprintf(fmt, n, "%s", types[i].fmt);
-                return true;
-            }
-        bool generic = (len == 24 && !strncasecmp(ct, "application/octet-stream", len)) ||
-                       (len == 10 && !strncasecmp(ct, "text/plain", len)) ||
-                       (len == 33 && !strncasecmp(ct, "application/x-www-form-urlencoded", len));
-        if (!generic) {
-            http_reply_error(r, 415, "unsupported", NULL,
-                             "cannot import %.60s; send a mesh (model/obj, model/stl, model/ply, model/gltf+json, "
-                             "model/gltf-binary, application/octet-stream) or give ?format=", ct);
-            return false;
-        }
+    int known = api_upload_type(ct, fmt, n);
+    if (known > 0) return true;
+    if (known < 0) {
+        http_reply_error(r, 415, "unsupported", NULL,
+                         "cannot import %.60s; send a mesh (model/obj, model/stl, model/ply, model/gltf+json, "
+                         "model/gltf-binary, application/octet-stream) or give ?format=", ct);
+        return false;
     }
     /* Sniff, so that the stored file gets a meaningful extension. */
-    char head[512] = {0};
+    char head[511];
     int fd = open(path, O_RDONLY | O_CLOEXEC);
-    ssize_t got = fd >= 0 ? read(fd, head, sizeof head - 1) : 0;
+    ssize_t got = fd >= 0 ? read(fd, head, sizeof head) : 0;
     struct stat st;
     long long size = (fd >= 0 && fstat(fd, &st) == 0) ? (long long)st.st_size : 0;
     if (fd >= 0) close(fd);
-    if (got <= 0) return true;
-    const char *h = head;
-    while (*h == ' ' || *h == '\t' || *h == '\r' || *h == '\n') h++;
-    if (!memcmp(head, "glTF", 4)) snprintf(fmt, n, "glb");
-    else if (!strncmp(head, "ply", 3) && (head[3] == '\n' || head[3] == '\r')) snprintf(fmt, n, "ply");
-    else if (!strncmp(h, "OFF", 3) || !strncmp(h, "COFF", 4) || !strncmp(h, "NOFF", 4)) snprintf(fmt, n, "off");
-    else if (got >= 84 && size == 84 + 50LL * ((unsigned char)head[80] | (unsigned char)head[81] << 8 |
-                                               (unsigned char)head[82] << 16 | (long long)(unsigned char)head[83] << 24))
-        snprintf(fmt, n, "stl");
-    else if (!strncmp(h, "solid", 5)) snprintf(fmt, n, "stl");
-    else if (*h == '{') snprintf(fmt, n, "gltf");
-    else if (strstr(head, "\nv ") || !strncmp(h, "v ", 2) || strstr(head, "\nf ") || strstr(head, "mtllib"))
-        snprintf(fmt, n, "obj");
+    if (got > 0) api_sniff_mesh(head, (size_t)got, size, fmt, n);
     return true;
 }
 
@@ -850,7 +941,7 @@ static void h_preset(http_req *r)
 
 /* ------------------------------------------------------------------ static files */
 
-static const char *mime_for(const char *path)
+const char *api_mime_for(const char *path)
 {
     static const struct { const char *ext, *mime; } types[] = {
         {"html", "text/html; charset=utf-8"}, {"css", "text/css; charset=utf-8"},
@@ -868,7 +959,7 @@ static const char *mime_for(const char *path)
 }
 
 /* Every segment must be a plain name: no "", ".", "..", no hidden files, no backslash. */
-static bool static_path_ok(const char *rel)
+bool api_static_path_ok(const char *rel)
 {
     if (!rel[0]) return false;
     const char *p = rel;
@@ -891,7 +982,7 @@ static void h_static(http_req *r)
         http_reply_error(r, 404, "not_found", NULL, "no web folder (see --web-dir)");
         return;
     }
-    if (!static_path_ok(rel)) {
+    if (!api_static_path_ok(rel)) {
         http_reply_error(r, 404, "not_found", NULL, "no such file");
         return;
     }
@@ -927,7 +1018,7 @@ static void h_static(http_req *r)
     }
     http_add_header(r, "Cache-Control", "no-cache");
     http_add_header(r, "X-Content-Type-Options", "nosniff");
-    http_reply_fd(r, 200, mime_for(real), fd, (size_t)st.st_size);
+    http_reply_fd(r, 200, api_mime_for(real), fd, (size_t)st.st_size);
 }
 
 /* ------------------------------------------------------------------ the table */
@@ -938,6 +1029,8 @@ const http_route api_routes[] = {
     {"GET", "/metrics", h_metrics, HTTP_BODY_NONE, false, false, "Prometheus text format"},
     {"POST", "/v1/render", h_render, HTTP_BODY_MEMORY, false, false, "render a style document (body) to an image"},
     {"GET", "/v1/render", h_render, HTTP_BODY_NONE, false, false, "render ?style=<base64url JSON> to an image"},
+    {"POST", "/v1/render/sequence", h_render_sequence, HTTP_BODY_MEMORY, false, false,
+     "render a keyframed style at ?from=&to=&fps= into one animated PNG"},
     {"POST", "/v1/validate", h_validate, HTTP_BODY_MEMORY, false, false, "validate a style; returns it with defaults"},
     {"GET", "/v1/meshes", h_meshes_list, HTTP_BODY_NONE, false, false, "list built-in, library and uploaded meshes"},
     {"POST", "/v1/meshes", h_mesh_upload, HTTP_BODY_SPOOL, true, false, "upload a mesh file; returns its sha256 id"},

@@ -12,6 +12,7 @@
 #include "commands.h"
 #include "gl_backend.h"
 #include "image.h"
+#include "maskref.h"
 #include "meshref.h"
 #include "render.h"
 #include "style.h"
@@ -185,7 +186,14 @@ int cli_render(int argc, char **argv)
     int rc = 1;
     uint8_t *px = NULL;
     render_ctx *r = NULL;
-    gl_context *ctx = gl_backend_open(&bd, &err);
+    gl_context *ctx = NULL;
+    maskref_set masks;
+    if (maskref_load(sp, mesh_dir, &masks, &err) != PS_OK) {
+        print_error(in, &err);
+        goto done;
+    }
+    render_options ro = {.masks = masks.masks, .nmasks = masks.n};
+    ctx = gl_backend_open(&bd, &err);
     if (!ctx) {
         print_error("GL", &err);
         goto done;
@@ -196,7 +204,7 @@ int cli_render(int argc, char **argv)
         goto done;
     }
     if (!frames) {
-        if (render_frame(r, sp, m, "mesh", NULL, &px, NULL, &err) != PS_OK) {
+        if (render_frame(r, sp, m, "mesh", &ro, &px, NULL, &err) != PS_OK) {
             print_error("render", &err);
             goto done;
         }
@@ -212,7 +220,7 @@ int cli_render(int argc, char **argv)
             sp->time = (float)(f_from + f / f_fps);
             free(px);
             px = NULL;
-            if (render_frame(r, sp, m, "mesh", NULL, &px, NULL, &err) != PS_OK) {
+            if (render_frame(r, sp, m, "mesh", &ro, &px, NULL, &err) != PS_OK) {
                 print_error("render", &err);
                 goto done;
             }
@@ -227,6 +235,7 @@ int cli_render(int argc, char **argv)
     }
     rc = 0;
 done:
+    maskref_free(&masks);
     free(sp);
     free(px);
     render_destroy(r);

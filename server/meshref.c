@@ -35,6 +35,11 @@ static ps_code confine(const char *dir, const char *name, const char *ref, char 
     return PS_OK;
 }
 
+int meshref_confine(const char *dir, const char *name, char out[PATH_MAX])
+{
+    return meshref_name_ok(name) && confine(dir, name, name, out, NULL) == PS_OK;
+}
+
 static void ext_hint(const char *path, char *hint, size_t n)
 {
     const char *slash = strrchr(path, '/'), *dot = strrchr(path, '.');

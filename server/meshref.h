@@ -42,6 +42,10 @@ ps_code meshref_locate(const char *ref, const meshref_desc *desc, meshref_loc *l
  * meshref_locate, and PS_ERR_MESH or PS_ERR_TOO_LARGE from the importer. */
 mesh *meshref_resolve(const char *ref, const meshref_desc *desc, ps_error *err);
 
+/* Confines name to dir: out receives the real path of dir/name when that is a regular
+ * file inside dir's real path (no escape through .. or symlinks); false otherwise. */
+int meshref_confine(const char *dir, const char *name, char out[PATH_MAX]);
+
 /* true when name is a plain file name that may be looked up in a folder: 1..160 bytes,
  * no '/', no '\\', no leading '.', no control characters. */
 int meshref_name_ok(const char *name);

@@ -1,6 +1,7 @@
 /* pool.c — render workers with one GL context each, a bounded job queue, and encoder
  * threads. See pool.h. */
 #include "pool.h"
+#include "maskref.h"
 
 #include <errno.h>
 #include <pthread.h>
@@ -157,7 +158,22 @@ static void *worker_main(void *arg)
         job->mesh_ms = t1 - t0;
         if (m) {
             render_timing timing = {0};
-            ps_code rc = render_frame(r, &job->style, m, job->mesh_key, NULL, &job->pixels, &timing, &job->err);
+            maskref_set masks;
+            ps_code rc = maskref_load(&job->style, p->desc.mask_dir, &masks, &job->err);
+            render_options ro = {.masks = masks.masks, .nmasks = masks.n};
+            if (rc == PS_OK && job->frames > 1) {
+                job->frame_pixels = calloc((size_t)job->frames, sizeof *job->frame_pixels);
+                if (!job->frame_pixels) rc = ps_error_set(&job->err, PS_ERR_NOMEM, NULL, "out of memory");
+                for (int f = 0; rc == PS_OK && f < job->frames; f++) {
+                    render_timing ft = {0};
+                    job->style.time = job->t0 + (float)f * job->dt;
+                    rc = render_frame(r, &job->style, m, job->mesh_key, &ro, &job->frame_pixels[f], &ft, &job->err);
+                    timing.readback_ms += ft.readback_ms;
+                }
+            } else if (rc == PS_OK) {
+                rc = render_frame(r, &job->style, m, job->mesh_key, &ro, &job->pixels, &timing, &job->err);
+            }
+            maskref_free(&masks);
             meshcache_release(p->desc.meshes, m);
             job->readback_ms = timing.readback_ms;
             job->render_ms = now_ms() - t1 - timing.readback_ms;
@@ -226,7 +242,15 @@ static void *encoder_main(void *arg)
         }
         pthread_mutex_unlock(&p->lock);
         if (!job) break;
-        if (job->err.code == PS_OK && job->pixels) {
+        if (job->err.code == PS_OK && job->frame_pixels) {
+            double t0 = now_ms();
+            /* dt seconds a frame, as a fraction with a millisecond denominator */
+            int num = (int)(job->dt * 1000.0f + 0.5f);
+            image_encode_apng((const uint8_t *const *)job->frame_pixels, job->frames, job->style.width,
+                              job->style.height, num > 0 ? num : 1, 1000, &job->encode, &job->data, &job->len,
+                              &job->err);
+            job->encode_ms = now_ms() - t0;
+        } else if (job->err.code == PS_OK && job->pixels) {
             double t0 = now_ms();
             image_encode(job->pixels, job->style.width, job->style.height, &job->encode, &job->data, &job->len,
                          &job->err);
@@ -234,6 +258,11 @@ static void *encoder_main(void *arg)
         }
         free(job->pixels);
         job->pixels = NULL;
+        if (job->frame_pixels) {
+            for (int f = 0; f < job->frames; f++) free(job->frame_pixels[f]);
+            free(job->frame_pixels);
+            job->frame_pixels = NULL;
+        }
         if (job->err.code == PS_OK && p->desc.metrics) {
             metrics *m = p->desc.metrics;
             metrics_observe(m, METRICS_STAGE_queue, job->queue_ms);
@@ -296,6 +325,7 @@ ps_code pool_submit(pool *p, pool_job *job)
     job->data = NULL;
     job->len = 0;
     job->pixels = NULL;
+    job->frame_pixels = NULL;
     job->t_submit = now_ms();
     job->next = NULL;
     if (p->tail) p->tail->next = job;

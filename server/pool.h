@@ -42,6 +42,9 @@ struct pool_job {
     char mesh_key[256];           /* content key for the caches */
     char mesh_ref[STYLE_MAX_MESH_REF];
     image_encode_desc encode;
+    int frames;                   /* > 1: an animation of frames at style.time = t0 + i * dt,
+                                     encoded as one APNG (encode.format ignored) */
+    float t0, dt;
     pool_done_fn done;
     void *user;
     /* filled by the pool */
@@ -53,6 +56,7 @@ struct pool_job {
     /* private */
     double t_submit;
     uint8_t *pixels;
+    uint8_t **frame_pixels;       /* frames > 1 */
     pool_job *next;
 };
 
@@ -63,6 +67,7 @@ typedef struct pool_desc {
     gl_backend_desc backend;
     render_desc render;
     meshcache *meshes;            /* required */
+    const char *mask_dir;         /* where mask images are looked up (the mesh library) */
     metrics *metrics;             /* may be NULL */
     int fail_gl_every;            /* testing: every Nth frame of a worker fails as if its
                                      context were lost (0: never) */

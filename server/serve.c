@@ -141,7 +141,7 @@ int serve_main(int argc, char **argv)
     pool_desc pd = {.workers = (int)cfg.workers, .encoders = (int)cfg.encoders, .queue = (int)cfg.queue,
                     .backend = {.kind = kind, .prefer_software = cfg.software},
                     .render = {.mesh_cache_bytes = (size_t)cfg.gpu_mesh_cache_bytes},
-                    .meshes = a.meshes, .metrics = a.metrics, .fail_gl_every = (int)cfg.test_fail_gl_every};
+                    .meshes = a.meshes, .mask_dir = a.meshref.mesh_dir, .metrics = a.metrics, .fail_gl_every = (int)cfg.test_fail_gl_every};
     a.pool = pool_create(&pd, &err);
     if (!a.pool) {
         fprintf(stderr, "primshade: %s\n", err.message);

@@ -132,6 +132,32 @@ class CliTest(unittest.TestCase):
         self.assertEqual(p.returncode, 0)
         self.assertTrue(os.path.exists(os.path.join(self.d, "g-0001.png")))
 
+    def test_mask_from_mesh_dir(self):
+        import struct
+        import zlib
+        w, h = 16, 8  # top half white: the sphere's upper hemisphere (v > 1/2)
+        raw = b"".join(b"\x00" + (b"\xff" if y < h // 2 else b"\x00") * w for y in range(h))
+
+        def chunk(t, b):
+            return struct.pack(">I", len(b)) + t + b + struct.pack(">I", zlib.crc32(t + b) & 0xffffffff)
+        with open(os.path.join(self.d, "top.png"), "wb") as f:
+            f.write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0)) +
+                    chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+        doc = {"width": 64, "height": 64, "antialias": 1, "background": "#000000",
+               "camera": {"projection": "orthographic"},
+               "layers": [{"extent": 180, "color": {"by": "mask", "image": "top.png",
+                                                    "to": ["#0000ff", "#00ff00"]}}]}
+        out = os.path.join(self.d, "masked.png")
+        p = run("render", write(self.d, "m.json", doc), "-o", out, "--mesh-dir", self.d)
+        self.assertEqual(p.returncode, 0, p.stderr.decode())
+        with open(out, "rb") as f:
+            img = psdaemon.decode_png(f.read())
+        self.assertGreater(img.pixel(32, 16)[1], 200)  # upper half: the mask's white -> green
+        self.assertGreater(img.pixel(32, 48)[2], 200)  # lower half: black -> blue
+        p = run("render", write(self.d, "n.json", doc), "-o", os.path.join(self.d, "nomask.png"))
+        self.assertEqual(p.returncode, 1)
+        self.assertIn("layers[0].color.image", p.stderr.decode())
+
     def test_info(self):
         p = run("info")
         self.assertEqual(p.returncode, 0, p.stderr.decode())

@@ -55,6 +55,7 @@ class OpenAPI(unittest.TestCase):
             upload = d.post("/v1/meshes", obj_tetrahedron(scale=0.2)).json()["id"]
             params = {"{id}": upload, "{name}": preset, "{path}": "index.html"}
             bodies = {("POST", "/v1/render"): small_style(width=16, height=16),
+                      ("POST", "/v1/render/sequence"): small_style(width=16, height=16),
                       ("POST", "/v1/validate"): small_style(),
                       ("POST", "/v1/meshes"): obj_tetrahedron(scale=0.25)}
             expect = {("DELETE", "/v1/meshes/{id}"): 204, ("POST", "/v1/meshes"): 201}

@@ -3,7 +3,11 @@
  * Back light on a closed mesh: near the silhouette the front and back surfaces meet at
  * almost the same depth; a back face that wins a sample there shades with its flipped
  * normal and lights a stray sample on the dark side (seen at pixel (19, 275) of this very
- * view before back faces got a depth bias). */
+ * view before back faces got a depth bias).
+ *
+ * A mask on a context's first frame: creating the mask texture once bound it on the
+ * active unit, displacing the UV buffer, so the first frame sampled the mask at constant
+ * UVs (seen in the CLI, which renders one frame per context). */
 #include "testutil.h"
 
 #include <stdio.h>
@@ -53,8 +57,40 @@ static void test_back_light_silhouette(void **state)
     tu_close_renderer(ctx, r);
 }
 
+static void test_mask_on_first_frame(void **state)
+{
+    (void)state;
+    enum { MW = 16, MH = 8 };
+    uint8_t mask[MW * MH * 4];
+    for (int i = 0; i < MW * MH; i++) {
+        uint8_t g = (i % MW) < MW / 2 ? 255 : 0;
+        mask[4 * i] = mask[4 * i + 1] = mask[4 * i + 2] = g, mask[4 * i + 3] = 255;
+    }
+    render_mask rm = {mask, MW, MH, "first-frame"};
+    render_options opts = {.masks = &rm, .nmasks = 1};
+    const char *json = "{\"width\": 64, \"height\": 64, \"antialias\": 1, \"background\": \"#000000\","
+                       "\"camera\": {\"projection\": \"orthographic\"}, \"layers\": [{\"extent\": 180, \"color\": \"#ff0000\","
+                       "\"opacity\": {\"by\": \"mask\", \"image\": \"m.png\", \"to\": [0, 1]}}]}";
+    ps_error err = {0};
+    style *s = malloc(sizeof *s);
+    assert_int_equal(style_parse(json, strlen(json), NULL, s, &err), PS_OK);
+    mesh *m = mesh_builtin("sphere", 0, &err);
+    gl_context *ctx;
+    render_ctx *r;
+    tu_open_renderer(GL_BACKEND_EGL, &ctx, &r); /* a fresh context: this is its first frame */
+    uint8_t *px = NULL;
+    assert_int_equal(render_frame(r, s, m, "builtin:sphere", &opts, &px, NULL, &err), PS_OK);
+    assert_true(px[4 * (32 * 64 + 16)] > 200); /* left half of the sphere: masked in */
+    assert_true(px[4 * (32 * 64 + 48)] < 10);  /* right half: masked out */
+    free(px);
+    tu_close_renderer(ctx, r);
+    mesh_free(m);
+    free(s);
+}
+
 int main(void)
 {
-    const struct CMUnitTest tests[] = {cmocka_unit_test(test_back_light_silhouette)};
+    const struct CMUnitTest tests[] = {cmocka_unit_test(test_back_light_silhouette),
+                                       cmocka_unit_test(test_mask_on_first_frame)};
     return cmocka_run_group_tests_name("artifacts", tests, NULL, NULL);
 }

@@ -1,0 +1,69 @@
+/* maskref.c — see maskref.h. */
+#include "maskref.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include "image.h"
+#include "meshref.h"
+
+static const char *const param_names[STYLE_P_COUNT] = {"specularity", "extent",     "falloff",    "cutoff",
+                                                       "anisotropy",  "enhancement", "transition", "opacity"};
+
+void maskref_path(const style *s, int k, char *buf, size_t n)
+{
+    for (int i = 0; i < s->nlayers; i++) {
+        const style_layer *l = &s->layers[i];
+        for (int p = 0; p < STYLE_P_COUNT; p++)
+            if (l->vary[p].kind == STYLE_VARY_MAP && l->vary[p].map.by == STYLE_BY_MASK && l->vary[p].map.mask == k) {
+                snprintf(buf, n, "layers[%d].%s.image", i, param_names[p]);
+                return;
+            }
+        for (int j = 0; j < l->nstops; j++) {
+            const style_color_vary *v = &l->stops[j].vary;
+            if (v->kind == STYLE_VARY_MAP && v->map.by == STYLE_BY_MASK && v->map.mask == k) {
+                if (l->nstops == 1) snprintf(buf, n, "layers[%d].color.image", i);
+                else snprintf(buf, n, "layers[%d].ramp[%d].color.image", i, j);
+                return;
+            }
+        }
+    }
+    snprintf(buf, n, "masks");
+}
+
+ps_code maskref_load(const style *s, const char *dir, maskref_set *out, ps_error *err)
+{
+    memset(out, 0, sizeof *out);
+    for (int k = 0; k < s->nmasks && k < STYLE_MAX_MASKS; k++) {
+        char path[PATH_MAX], where[128];
+        struct stat st;
+        if (!dir || !meshref_confine(dir, s->masks[k], path) || stat(path, &st) != 0) {
+            maskref_path(s, k, where, sizeof where);
+            maskref_free(out);
+            return ps_error_set(err, PS_ERR_NOT_FOUND, where, "mask image \"%.100s\" not found%s", s->masks[k],
+                                dir ? " in the mesh library" : " (no --mesh-dir given)");
+        }
+        int w, h;
+        ps_code rc = image_read_file(path, &out->pixels[k], &w, &h, err);
+        if (rc != PS_OK) {
+            maskref_path(s, k, where, sizeof where);
+            if (err) snprintf(err->path, sizeof err->path, "%s", where);
+            maskref_free(out);
+            return rc;
+        }
+        /* the key names the pixels: path, size and modification time */
+        snprintf(out->keys[k], sizeof out->keys[k], "%s:%lld:%lld", path, (long long)st.st_size,
+                 (long long)st.st_mtime);
+        out->masks[k] = (render_mask){out->pixels[k], w, h, out->keys[k]};
+        out->n = k + 1;
+    }
+    return PS_OK;
+}
+
+void maskref_free(maskref_set *set)
+{
+    for (int k = 0; k < STYLE_MAX_MASKS; k++) free(set->pixels[k]);
+    memset(set, 0, sizeof *set);
+}
