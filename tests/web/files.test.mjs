@@ -181,3 +181,25 @@ editorTest(env, 'download renders at the chosen size', async ({ page }) => {
   assert.equal(bytes.readUInt32BE(20), 64);
   assert.equal(await page.locator('#download-dialog').evaluate((d) => d.open), false);
 });
+
+editorTest(env, 'a keyframed preset shows its variations, and one turns back into a constant', async ({ page, renders }) => {
+  let seq = await waitRender(page, 0);
+  await page.waitForFunction(() => [...document.querySelector('#preset').options].some((o) => o.value === 'impact'), null, { timeout: 10000 });
+  await page.locator('#preset').selectOption('impact');
+  seq = await waitRender(page, seq);
+  // layer 1's enhancement is keyframed (presets/impact.json)
+  await page.locator('.layer-row[data-index="1"]').click();
+  const chip = page.locator('.vary[data-path="layers[1].enhancement"]');
+  await chip.waitFor({ state: 'visible', timeout: 5000 });
+  assert.match(await chip.textContent(), /keyframed \(\d+ keys?/);
+  assert.equal(await page.locator('input[type=number][data-path="layers[1].enhancement"]').isDisabled(), true);
+  // the render request carried the variation as it is
+  assert.equal(typeof lastRender(renders).layers[1].enhancement, 'object');
+  await chip.getByRole('button').click();
+  seq = await waitRender(page, seq);
+  const v = (await getStyle(page)).layers[1].enhancement;
+  assert.equal(typeof v, 'number');
+  assert.equal(lastRender(renders).layers[1].enhancement, v);
+  assert.equal(await chip.isHidden(), true);
+  assert.equal(await page.locator('input[type=number][data-path="layers[1].enhancement"]').isDisabled(), false);
+});

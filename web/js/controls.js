@@ -93,6 +93,38 @@ function errorSlot(ctx, path, inputs) {
   return slot;
 }
 
+// A value given as a variation (docs/STYLE.md: {"keys": ...} or {"by": ...}) instead of a
+// constant: the control shows what it is, its inputs are disabled (they cannot edit a
+// curve), and "×" turns it back into a constant (the first key's or to[0]'s value).
+const isVariation = (v) => v !== null && typeof v === 'object' && !Array.isArray(v);
+function describeVariation(v) {
+  if (Array.isArray(v.keys)) return `keyframed (${v.keys.length} key${v.keys.length === 1 ? '' : 's'}, ${v.interp || 'linear'})`;
+  return `mapped by ${v.by}${v.from ? ` ${v.from[0]}→${v.from[1]}` : ''}`;
+}
+function constantOf(v) {
+  if (Array.isArray(v.keys) && v.keys.length) return v.keys[0][1];
+  if (Array.isArray(v.to)) return v.to[0];
+  return undefined;
+}
+function variationChip(ctx, path, inputs) {
+  const text = h('span', { class: 'vary-text' });
+  const clear = h('button', { type: 'button', class: 'vary-clear', title: 'replace the variation by a constant', 'aria-label': `${path}: make constant` }, '×');
+  const chip = h('div', { class: 'vary', hidden: true, dataset: { path } }, text, clear);
+  clear.addEventListener('click', () => {
+    const v = getPath(ctx.doc(), path);
+    if (!isVariation(v)) return;
+    ctx.set(path, constantOf(v), {});
+    ctx.release();
+  });
+  ctx.binder.add(path, (v) => {
+    const on = isVariation(v);
+    chip.hidden = !on;
+    if (on) text.textContent = describeVariation(v);
+    for (const el of inputs) el.disabled = on;
+  });
+  return chip;
+}
+
 const fmtNum = (v) => (typeof v === 'number' && Number.isFinite(v) ? String(Number(v.toFixed(4))) : (v ?? ''));
 
 // A slider with a numeric field. spec: {path, label, symbol, unit, min, max, step, help}.
@@ -123,12 +155,12 @@ export function numberControl(ctx, spec) {
   });
   num.addEventListener('change', () => ctx.release());
   num.addEventListener('blur', () => ctx.binder.sync(ctx.doc()));
-  ctx.binder.add(spec.path, (v) => { range.value = String(v ?? spec.min); }, range);
-  ctx.binder.add(spec.path, (v) => { num.value = fmtNum(v); }, num);
+  ctx.binder.add(spec.path, (v) => { range.value = String(isVariation(v) ? spec.min : v ?? spec.min); }, range);
+  ctx.binder.add(spec.path, (v) => { num.value = isVariation(v) ? '' : fmtNum(v); }, num);
   const sym = spec.symbol ? h('span', { class: 'sym' }, ` ${spec.symbol}`) : null;
   return h('div', { class: 'ctl num' },
     h('label', { for: id, title: spec.help }, spec.label, sym, spec.unit ? h('span', { class: 'unit' }, ` ${spec.unit}`) : null),
-    range, num, errorSlot(ctx, spec.path, [range, num]));
+    range, num, variationChip(ctx, spec.path, [range, num]), errorSlot(ctx, spec.path, [range, num]));
 }
 
 // options: [[value, label], ...]; parse turns the option's string back into the value.
@@ -176,10 +208,12 @@ export function colorControl(ctx, { path, label, help }) {
   pick.addEventListener('change', () => { write({ gesture: `${path}#pick` }); ctx.release(); });
   alpha.addEventListener('input', () => write({ gesture: `${path}#alpha` }));
   alpha.addEventListener('change', () => ctx.release());
-  ctx.binder.add(path, (v) => { pick.value = splitColor(v).hex; }, pick);
-  ctx.binder.add(path, (v) => { alpha.value = String(Number(splitColor(v).alpha.toFixed(3))); }, alpha);
+  const shown = (v) => (isVariation(v) ? constantOf(v) : v);
+  ctx.binder.add(path, (v) => { pick.value = splitColor(shown(v)).hex; }, pick);
+  ctx.binder.add(path, (v) => { alpha.value = String(Number(splitColor(shown(v)).alpha.toFixed(3))); }, alpha);
   return h('div', { class: 'ctl color' }, h('label', { for: id }, label), pick,
-    h('span', { class: 'alpha-label', 'aria-hidden': 'true', title: 'alpha' }, 'A'), alpha, errorSlot(ctx, path, [pick, alpha]));
+    h('span', { class: 'alpha-label', 'aria-hidden': 'true', title: 'alpha' }, 'A'), alpha,
+    variationChip(ctx, path, [pick, alpha]), errorSlot(ctx, path, [pick, alpha]));
 }
 
 export function registerErrorSlot(ctx, path, inputs) { return errorSlot(ctx, path, inputs); }
