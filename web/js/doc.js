@@ -92,6 +92,7 @@ export function normalize(input) {
   d.height ??= 512;
   d.background ??= '#00000000';
   d.antialias ??= 2;
+  d.time ??= 0;
   d.camera = { projection: 'perspective', fov: 30, azimuth: 0, elevation: 0, zoom: 1, ...(isObj(d.camera) ? d.camera : {}) };
   d.curvature = { scale: 1, ...(isObj(d.curvature) ? d.curvature : {}) };
   if (d.lights === undefined) d.lights = [defaultLight(1)];

@@ -164,7 +164,8 @@ function outputPanel(pctx) {
     numberControl(pctx, { path: 'height', label: 'Height', unit: 'px', min: 16, max: 2048, step: 1, help: 'output height in pixels' }),
     selectControl(pctx, { path: 'antialias', label: 'Antialias', options: [[1, '1× (off)'], [2, '2× supersampling'], [4, '4× supersampling']], parse: Number, help: 'supersampling factor' }),
     colorControl(pctx, { path: 'background', label: 'Background', help: 'the background colour; alpha 0 is transparent' }),
-    numberControl(pctx, { path: 'curvature.scale', label: 'Curvature scale', unit: 'px', min: 0.5, max: 16, step: 0.1, help: 'half-width of the curvature estimate, in output pixels (larger: smoother, coarser features)' }));
+    numberControl(pctx, { path: 'curvature.scale', label: 'Curvature scale', unit: 'px', min: 0.5, max: 16, step: 0.1, help: 'half-width of the curvature estimate, in output pixels (larger: smoother, coarser features)' }),
+    numberControl(pctx, { path: 'time', label: 'Time', unit: 's', min: 0, max: 10, step: 0.01, help: 'the time at which keyframed values are evaluated (scrub it to preview an animation)' }));
 }
 
 function cameraPanel(pctx) {
