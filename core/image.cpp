@@ -51,7 +51,20 @@ ps_code encode_png(const uint8_t *rgba, int w, int h, const image_encode_desc *d
     int level = d->png_level == 0 ? 1 : d->png_level < 0 ? 0 : d->png_level > 9 ? 9 : d->png_level;
     png_set_write_fn(png, sink, png_write_cb, png_flush_cb);
     png_set_compression_level(png, level);
-    png_set_filter(png, PNG_FILTER_TYPE_BASE, d->png_filter == 1 ? PNG_ALL_FILTERS : PNG_FILTER_NONE);
+    // Filters, measured on this project's renders (docs/PERFORMANCE.md, bench/): the
+    // default (png_filter 0) is the Up filter, with zlib's RLE strategy at level 1. At
+    // level 1 that is as fast as no filter (a 1600x1200 six-layer frame: 25 ms against
+    // 23 ms) and a quarter smaller (454 kB against 612 kB); libpng's adaptive filters
+    // (png_filter 1) cost 2-5x as much for the last 25%. RLE only at level 1: it ignores
+    // the level, and whoever asks for a higher one wants the smaller file. Stored
+    // (level 0) and png_filter 2 write no filter.
+    int filter = d->png_filter == 1 ? PNG_ALL_FILTERS : d->png_filter == 0 && level > 0 ? PNG_FILTER_UP : PNG_FILTER_NONE;
+    png_set_filter(png, PNG_FILTER_TYPE_BASE, filter);
+    if (filter == PNG_FILTER_UP && level == 1) png_set_compression_strategy(png, Z_RLE);
+    // The rows go through zlib in larger pieces (libpng's default buffer is 8 KiB), and
+    // the output vector grows once rather than per piece.
+    png_set_compression_buffer_size(png, 1 << 17);
+    sink->bytes.reserve(sink->bytes.size() + (size_t)w * (size_t)h + 4096);
     png_set_IHDR(png, info, (png_uint_32)w, (png_uint_32)h, 8, PNG_COLOR_TYPE_RGB_ALPHA, PNG_INTERLACE_NONE,
                  PNG_COMPRESSION_TYPE_BASE, PNG_FILTER_TYPE_BASE);
     png_write_info(png, info);

@@ -29,7 +29,8 @@ typedef struct image_encode_desc {
     image_format format;   /* 0: PNG */
     int png_level;         /* zlib level 0..9; 0 in the struct means the default (1); use
                               -1 for "store" (no compression) */
-    int png_filter;        /* 0: default (none, the fastest); 1: adaptive (smaller, slower) */
+    int png_filter;        /* 0: default (Up filter, with RLE at level 1); 1: adaptive (smaller,
+                              slower); 2: none */
     int jpeg_quality;      /* 1..100, 0 means 90 */
 } image_encode_desc;
 

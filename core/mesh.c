@@ -288,6 +288,7 @@ typedef struct mesh_io {
     const unsigned char *data;  /* memory import: the bytes behind `name`; nothing else opens */
     size_t len;
     const char *real_path;      /* file import: the file behind `name`; other names open as is */
+    bool check_faces;           /* PLY: read once more first to check the faces */
 } mesh_io;
 
 typedef struct mesh_io_file {
@@ -713,13 +714,26 @@ static unsigned mesh_ply_type_size(const char *t, size_t n)
  * roughly fit in what follows the header. assimp sizes its arrays from these counts
  * before reading, so a 200-byte file claiming 400 million vertices costs gigabytes. Slack
  * is allowed so that a slightly truncated file still reaches assimp, which decides. */
+/* The line that ends a PLY header: "end_header" at the start of a line (after blanks),
+ * as assimp's tokenizer reads it; one inside a comment does not count. NULL when none. */
+static const char *mesh_ply_end_header(const char *head)
+{
+    for (const char *line = head; line; line = strchr(line, '\n'), line = line ? line + 1 : NULL) {
+        const char *q = line + strspn(line, " \t");
+        if (strncmp(q, "end_header", 10) == 0 && (q[10] == '\0' || isspace((unsigned char)q[10]))) return q;
+    }
+    return NULL;
+}
+
 static ps_code mesh_check_ply_header(const char *head, size_t head_len, uint64_t total, ps_error *err)
 {
-    const char *end = strstr(head, "end_header");
+    const char *end = mesh_ply_end_header(head);
     if (!end) {
         if (head_len < total)
             return ps_error_set(err, PS_ERR_MESH, NULL, "PLY header is longer than %d bytes", MESH_HEAD_BYTES);
-        return PS_OK; /* assimp reports the missing end_header */
+        /* assimp 5.2 does not report a missing end_header: it spins for ever (found by
+         * tests/fuzz/fuzz_mesh), so it is refused here. */
+        return ps_error_set(err, PS_ERR_MESH, NULL, "PLY header has no end_header line");
     }
     const char *nl = strchr(end, '\n');
     uint64_t body = nl ? total - (uint64_t)(nl + 1 - head) : 0;
@@ -752,7 +766,10 @@ static ps_code mesh_check_ply_header(const char *head, size_t head_len, uint64_t
                 while (*q == ' ' || *q == '\t') q++;
             }
             unsigned size = mesh_ply_type_size(q, strcspn(q, " \t\r\n"));
-            if (binary && !size) return PS_OK; /* a type we do not know: leave it to assimp */
+            /* A type we do not know still takes a byte: giving up on the whole header
+             * here let one odd property hide a vertex count of 400 million (found by
+             * tests/fuzz/fuzz_mesh; assimp then allocated 4.8 GB). */
+            if (!size) size = 1;
             per += binary ? size : 2;          /* ascii: a digit and a separator at least */
         }
     }
@@ -797,7 +814,9 @@ static ps_code mesh_check_head(const unsigned char *head, size_t head_len, uint6
     memcpy(text, head, head_len);
     text[head_len] = 0;
     ps_code c = PS_OK;
-    if (head_len >= 4 && memcmp(text, "ply", 3) == 0 && (text[3] == '\n' || text[3] == '\r'))
+    /* assimp takes any file starting with "ply" in either case as PLY (whatever follows;
+     * "plyy" then a truncated binary body crashed it: found by tests/fuzz/fuzz_mesh). */
+    if (head_len >= 3 && strncasecmp(text, "ply", 3) == 0)
         c = mesh_check_ply_header(text, head_len, total, err);
     else if (strstr(text, "OFF") && strstr(text, "OFF") < text + 9)
         c = mesh_check_off_header(text, total, err);
@@ -809,6 +828,33 @@ static ps_code mesh_check_head(const unsigned char *head, size_t head_len, uint6
 static bool mesh_is_glb(const unsigned char *head, size_t len)
 {
     return len >= 12 && memcmp(head, "glTF", 4) == 0;
+}
+
+/* Checks the faces assimp's reader produced, before any post-processing step sees them.
+ * Its PLY reader turns some malformed face lists into faces with no corners, flagged as
+ * polygons; its Triangulate step then fails an assertion and aborts the process
+ * (TriangulateProcess.cpp:238, "numOut != pMesh->mNumFaces"; found by
+ * tests/fuzz/fuzz_mesh). Such a face, or an index out of range, refuses the file. */
+static ps_code mesh_check_faces(const struct aiScene *scene, ps_error *err)
+{
+    if (!scene->mMeshes) return PS_OK;
+    for (unsigned i = 0; i < scene->mNumMeshes; i++) {
+        const struct aiMesh *am = scene->mMeshes[i];
+        if (!am || !am->mNumFaces) continue;
+        if (!am->mFaces) return ps_error_set(err, PS_ERR_MESH, NULL, "cannot import mesh: mesh %u has no face list", i);
+        for (unsigned f = 0; f < am->mNumFaces; f++) {
+            const struct aiFace *face = &am->mFaces[f];
+            unsigned n = face->mNumIndices;
+            if (n == 0 || !face->mIndices)
+                return ps_error_set(err, PS_ERR_MESH, NULL, "cannot import mesh: face %u of mesh %u has no vertices", f, i);
+            for (unsigned k = 0; k < n; k++)
+                if (face->mIndices[k] >= am->mNumVertices)
+                    return ps_error_set(err, PS_ERR_MESH, NULL,
+                                        "cannot import mesh: face %u of mesh %u refers to vertex %u, but there are %u", f,
+                                        i, face->mIndices[k], am->mNumVertices);
+        }
+    }
+    return PS_OK;
 }
 
 static mesh *mesh_import_io(mesh_io *io, const mesh_limits *limits, ps_error *err)
@@ -832,8 +878,20 @@ static mesh *mesh_import_io(mesh_io *io, const mesh_limits *limits, ps_error *er
 
     pthread_mutex_lock(&mesh_assimp_lock);
     aiAttachLogStream(&stream);
-    const struct aiScene *scene = aiImportFileExWithProperties(io->name, mesh_pp_flags, &fio, props);
-    if (!scene) {
+    /* PLY is read once without post-processing to check its faces (mesh_check_faces),
+     * then again with it: aiApplyPostProcessing cannot be used in between, as it frees
+     * the scene twice when a step fails (assimp 5.2). Other readers never gave such
+     * faces, and a second read would cost them up to twice the time. */
+    ps_error faces = {0};
+    const struct aiScene *scene = NULL;
+    if (io->check_faces) {
+        scene = aiImportFileExWithProperties(io->name, 0, &fio, props);
+        if (scene) mesh_check_faces(scene, &faces);
+        if (scene) aiReleaseImport(scene);
+        scene = NULL;
+    }
+    if (faces.code == PS_OK) scene = aiImportFileExWithProperties(io->name, mesh_pp_flags, &fio, props);
+    if (!scene && faces.code == PS_OK) {
         const char *e = aiGetErrorString();
         snprintf(aimsg, sizeof aimsg, "%s", e ? e : "");
     }
@@ -842,7 +900,9 @@ static mesh *mesh_import_io(mesh_io *io, const mesh_limits *limits, ps_error *er
     aiReleasePropertyStore(props);
 
     mesh *m = NULL;
-    if (log.bad_positions) {
+    if (faces.code != PS_OK) {
+        if (err) *err = faces;
+    } else if (log.bad_positions) {
         ps_error_set(err, PS_ERR_MESH, NULL, "mesh has non-finite vertex positions (%s)", log.first_error);
     } else if (!scene) {
         const char *why = aimsg[0] ? aimsg : log.first_error[0] ? log.first_error : "assimp gave no reason";
@@ -899,6 +959,7 @@ mesh *mesh_import_file(const char *path, const char *hint, const mesh_limits *li
     size_t head_len = fread(head, 1, MESH_HEAD_BYTES, fp);
     fclose(fp);
     ps_code c = mesh_check_head(head, head_len, (uint64_t)st.st_size, err);
+    bool ply = head_len >= 3 && strncasecmp((const char *)head, "ply", 3) == 0;
     const char *dot = strrchr(path, '.'), *slash = strrchr(path, '/');
     bool has_ext = dot && (!slash || dot > slash + 1) && dot[1];
     if (!hint && !has_ext && mesh_is_glb(head, head_len)) {
@@ -919,7 +980,8 @@ mesh *mesh_import_file(const char *path, const char *hint, const mesh_limits *li
         }
         snprintf(alias, n, "%s.%s", path, ext);
     }
-    mesh_io io = {.name = alias ? alias : path, .real_path = path};
+    const char *given = hint ? ext : has_ext ? dot + 1 : "";
+    mesh_io io = {.name = alias ? alias : path, .real_path = path, .check_faces = ply || !strcasecmp(given, "ply")};
     mesh *m = mesh_import_io(&io, limits, err);
     free(alias);
     return m;
@@ -945,6 +1007,7 @@ mesh *mesh_import_memory(const void *data, size_t len, const char *hint, const m
     /* Without an extension assimp sniffs the bytes (every reader's signature check). */
     char name[32] = "memory";
     if (hint) snprintf(name, sizeof name, "memory.%s", ext);
-    mesh_io io = {.name = name, .data = data, .len = len};
+    bool ply = (len >= 3 && strncasecmp((const char *)data, "ply", 3) == 0) || (hint && !strcasecmp(ext, "ply"));
+    mesh_io io = {.name = name, .data = data, .len = len, .check_faces = ply};
     return mesh_import_io(&io, limits, err);
 }

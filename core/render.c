@@ -3,7 +3,15 @@
  * Every GL object lives for the render_ctx's life: programs are built in render_create,
  * targets are (re)allocated only when a frame needs a larger size, meshes are uploaded
  * once per key and kept in an LRU cache bounded in bytes. Nothing GL-side is created per
- * frame except for uncached meshes. */
+ * frame except for uncached meshes.
+ *
+ * The shading program is specialised: llvmpipe runs both sides of every branch under a
+ * mask, so each part of the model that no enabled layer uses (per-pixel maps, anisotropy,
+ * concave ramps, isolines, ...) would still cost every pixel. The shader's parts are
+ * switched by PS_F_* #defines, and a frame uses the program compiled for exactly the
+ * features its layers need; those programs are compiled on first use and kept (a small
+ * LRU per context, SHADE_VARIANTS). The unspecialised program (every feature on) is built
+ * in render_create, so a shader that does not compile fails there. */
 #include "render.h"
 
 #include <math.h>
@@ -24,6 +32,28 @@ const char *ps_shader_source(const char *name); /* generated: shaders/ embedded 
 #define LAYER_FLOATS 68                  /* 17 vec4 of the std140 Layer struct */
 #define MAX_SAMPLES (64L * 1024 * 1024) /* width*height*antialias^2 cap, see docs/RENDERING.md */
 #define DEG2RAD (3.14159265358979323846 / 180.0)
+#define SHADE_VARIANTS 32                /* specialised shading programs kept per context */
+
+/* The shader's features (PS_F_* in shade.frag.glsl), in bit order. */
+static const char *const shade_feature_names[] = {
+    "MAPS", "PROFILE", "MASK", "ANISO", "POINT", "MU", "CONCAVE",
+    "CMAP", "ISO", "STEP", "SMOOTH", "GEOM", "ADD", "OVER",
+};
+enum {
+    SF_MAPS = 1u << 0, SF_PROFILE = 1u << 1, SF_MASK = 1u << 2, SF_ANISO = 1u << 3, SF_POINT = 1u << 4,
+    SF_MU = 1u << 5, SF_CONCAVE = 1u << 6, SF_CMAP = 1u << 7, SF_ISO = 1u << 8, SF_STEP = 1u << 9,
+    SF_SMOOTH = 1u << 10, SF_GEOM = 1u << 11, SF_ADD = 1u << 12, SF_OVER = 1u << 13,
+    SF_ALL = (1u << 14) - 1,
+};
+
+/* One shading program and its uniform locations. */
+typedef struct shade_prog {
+    unsigned features;
+    GLuint prog;
+    GLint nlayers, background, ortho, up, x, normal, tangent, position, kappa, ramps;
+    GLint uv, inv_view, depth, height, mask[STYLE_MAX_MASKS], iso, iso_count, iso_color, iso_width;
+    unsigned long long last_used;
+} shade_prog;
 
 typedef struct gpu_mesh {
     char *key;
@@ -45,14 +75,14 @@ typedef struct target {
 struct render_ctx {
     gl_context *ctx;
     GladGLContext *gl;
-    GLuint prog_geom, prog_curv, prog_shade, prog_resolve, prog_flat;
+    GLuint prog_geom, prog_curv, prog_resolve, prog_flat;
     struct {
         GLint g_view, g_proj, f_view, f_proj;
         GLint k_normal, k_position, k_stride, k_spp;
-        GLint s_nlayers, s_background, s_ortho, s_up, s_x, s_normal, s_tangent, s_position, s_kappa, s_ramps;
-        GLint s_uv, s_inv_view, s_depth, s_height, s_mask[STYLE_MAX_MASKS], s_iso, s_iso_count, s_iso_color, s_iso_width;
         GLint r_color, r_aa, r_height;
     } loc;
+    shade_prog shade[SHADE_VARIANTS]; /* [0]: every feature on, never evicted */
+    int nshade;
     GLuint ubo_layers, tex_ramps, empty_vao;
     float ramp_cache[RAMP_ROWS][RAMP_WIDTH * 4];
     int ramp_valid[RAMP_ROWS];
@@ -75,7 +105,8 @@ static double now_ms(void)
 
 /* ---- programs ---- */
 
-static GLuint compile(GladGLContext *gl, GLenum type, const char *name, ps_error *err)
+/* defines (may be NULL) goes right after the source's first line, its #version. */
+static GLuint compile(GladGLContext *gl, GLenum type, const char *name, const char *defines, ps_error *err)
 {
     const char *src = ps_shader_source(name);
     if (!src) {
@@ -83,7 +114,14 @@ static GLuint compile(GladGLContext *gl, GLenum type, const char *name, ps_error
         return 0;
     }
     GLuint s = gl->CreateShader(type);
-    gl->ShaderSource(s, 1, &src, NULL);
+    const char *nl = strchr(src, '\n');
+    if (defines && nl) {
+        const char *parts[3] = {src, defines, nl + 1};
+        GLint lens[3] = {(GLint)(nl + 1 - src), -1, -1};
+        gl->ShaderSource(s, 3, parts, lens);
+    } else {
+        gl->ShaderSource(s, 1, &src, NULL);
+    }
     gl->CompileShader(s);
     GLint ok = 0;
     gl->GetShaderiv(s, GL_COMPILE_STATUS, &ok);
@@ -97,11 +135,12 @@ static GLuint compile(GladGLContext *gl, GLenum type, const char *name, ps_error
     return s;
 }
 
-static GLuint program(GladGLContext *gl, const char *vs_name, const char *fs_name, ps_error *err)
+static GLuint program_defs(GladGLContext *gl, const char *vs_name, const char *fs_name, const char *fs_defines,
+                           ps_error *err)
 {
-    GLuint vs = compile(gl, GL_VERTEX_SHADER, vs_name, err);
+    GLuint vs = compile(gl, GL_VERTEX_SHADER, vs_name, NULL, err);
     if (!vs) return 0;
-    GLuint fs = compile(gl, GL_FRAGMENT_SHADER, fs_name, err);
+    GLuint fs = compile(gl, GL_FRAGMENT_SHADER, fs_name, fs_defines, err);
     if (!fs) {
         gl->DeleteShader(vs);
         return 0;
@@ -128,6 +167,81 @@ static GLuint program(GladGLContext *gl, const char *vs_name, const char *fs_nam
     return p;
 }
 
+static GLuint program(GladGLContext *gl, const char *vs_name, const char *fs_name, ps_error *err)
+{
+    return program_defs(gl, vs_name, fs_name, NULL, err);
+}
+
+/* Builds the shading program for features into sp (NULL defines for SF_ALL: the shader's
+ * own defaults, every feature on). */
+static ps_code shade_build(GladGLContext *gl, unsigned features, shade_prog *sp, ps_error *err)
+{
+    char defs[512];
+    int n = 0;
+    for (int i = 0; i < (int)(sizeof shade_feature_names / sizeof shade_feature_names[0]); i++)
+        n += snprintf(defs + n, sizeof defs - (size_t)n, "#define PS_F_%s %d\n", shade_feature_names[i],
+                      (features >> i) & 1);
+    memset(sp, 0, sizeof *sp);
+    sp->features = features;
+    sp->prog = program_defs(gl, "fullscreen.vert.glsl", "shade.frag.glsl", features == SF_ALL ? NULL : defs, err);
+    if (!sp->prog) return err ? err->code : PS_ERR_GL;
+#define SLOC(field, name) sp->field = gl->GetUniformLocation(sp->prog, name)
+    SLOC(nlayers, "u_nlayers");
+    SLOC(background, "u_background");
+    SLOC(ortho, "u_orthographic");
+    SLOC(up, "u_up_view");
+    SLOC(x, "u_x_view");
+    SLOC(normal, "u_normal");
+    SLOC(tangent, "u_tangent");
+    SLOC(position, "u_position");
+    SLOC(kappa, "u_kappa");
+    SLOC(ramps, "u_ramps");
+    SLOC(uv, "u_uv");
+    SLOC(inv_view, "u_inv_view");
+    SLOC(depth, "u_depth");
+    SLOC(height, "u_height");
+    SLOC(mask[0], "u_mask0");
+    SLOC(mask[1], "u_mask1");
+    SLOC(mask[2], "u_mask2");
+    SLOC(mask[3], "u_mask3");
+    SLOC(iso, "u_iso");
+    SLOC(iso_count, "u_iso_count");
+    SLOC(iso_color, "u_iso_color");
+    SLOC(iso_width, "u_iso_width");
+#undef SLOC
+    GLuint block = gl->GetUniformBlockIndex(sp->prog, "Layers");
+    if (block != GL_INVALID_INDEX) gl->UniformBlockBinding(sp->prog, block, 0);
+    return PS_OK;
+}
+
+/* The program for features: cached, or built now (evicting the least recently used
+ * specialised one when the cache is full). NULL with err when it does not build. */
+static shade_prog *shade_get(render_ctx *r, unsigned features, ps_error *err)
+{
+    for (int i = 0; i < r->nshade; i++)
+        if (r->shade[i].features == features) {
+            r->shade[i].last_used = ++r->tick;
+            return &r->shade[i];
+        }
+    int slot = r->nshade;
+    if (slot == SHADE_VARIANTS) {
+        slot = 1;
+        for (int i = 2; i < r->nshade; i++)
+            if (r->shade[i].last_used < r->shade[slot].last_used) slot = i;
+        r->gl->DeleteProgram(r->shade[slot].prog);
+        r->shade[slot].prog = 0;
+    }
+    shade_prog sp;
+    if (shade_build(r->gl, features, &sp, err) != PS_OK) {
+        if (slot < r->nshade) r->shade[slot] = r->shade[--r->nshade]; /* drop the freed slot */
+        return NULL;
+    }
+    sp.last_used = ++r->tick;
+    r->shade[slot] = sp;
+    if (slot == r->nshade) r->nshade++;
+    return &r->shade[slot];
+}
+
 render_ctx *render_create(gl_context *ctx, const render_desc *desc, ps_error *err)
 {
     render_ctx *r = calloc(1, sizeof *r);
@@ -142,11 +256,12 @@ render_ctx *render_create(gl_context *ctx, const render_desc *desc, ps_error *er
     if (!(r->prog_geom = program(gl, "geometry.vert.glsl", "geometry.frag.glsl", err)) ||
         !(r->prog_flat = program(gl, "geometry.vert.glsl", "flat.frag.glsl", err)) ||
         !(r->prog_curv = program(gl, "fullscreen.vert.glsl", "curvature.frag.glsl", err)) ||
-        !(r->prog_shade = program(gl, "fullscreen.vert.glsl", "shade.frag.glsl", err)) ||
+        shade_build(gl, SF_ALL, &r->shade[0], err) != PS_OK ||
         !(r->prog_resolve = program(gl, "fullscreen.vert.glsl", "resolve.frag.glsl", err))) {
         render_destroy(r);
         return NULL;
     }
+    r->nshade = 1;
 #define LOC(field, prog, name) r->loc.field = gl->GetUniformLocation(r->prog, name)
     LOC(g_view, prog_geom, "u_view");
     LOC(g_proj, prog_geom, "u_proj");
@@ -156,34 +271,10 @@ render_ctx *render_create(gl_context *ctx, const render_desc *desc, ps_error *er
     LOC(k_position, prog_curv, "u_position");
     LOC(k_stride, prog_curv, "u_stride");
     LOC(k_spp, prog_curv, "u_samples_per_pixel");
-    LOC(s_nlayers, prog_shade, "u_nlayers");
-    LOC(s_background, prog_shade, "u_background");
-    LOC(s_ortho, prog_shade, "u_orthographic");
-    LOC(s_up, prog_shade, "u_up_view");
-    LOC(s_x, prog_shade, "u_x_view");
-    LOC(s_normal, prog_shade, "u_normal");
-    LOC(s_tangent, prog_shade, "u_tangent");
-    LOC(s_position, prog_shade, "u_position");
-    LOC(s_kappa, prog_shade, "u_kappa");
-    LOC(s_ramps, prog_shade, "u_ramps");
-    LOC(s_uv, prog_shade, "u_uv");
-    LOC(s_inv_view, prog_shade, "u_inv_view");
-    LOC(s_depth, prog_shade, "u_depth");
-    LOC(s_height, prog_shade, "u_height");
-    LOC(s_mask[0], prog_shade, "u_mask0");
-    LOC(s_mask[1], prog_shade, "u_mask1");
-    LOC(s_mask[2], prog_shade, "u_mask2");
-    LOC(s_mask[3], prog_shade, "u_mask3");
-    LOC(s_iso, prog_shade, "u_iso");
-    LOC(s_iso_count, prog_shade, "u_iso_count");
-    LOC(s_iso_color, prog_shade, "u_iso_color");
-    LOC(s_iso_width, prog_shade, "u_iso_width");
     LOC(r_color, prog_resolve, "u_color");
     LOC(r_aa, prog_resolve, "u_aa");
     LOC(r_height, prog_resolve, "u_height");
 #undef LOC
-    GLuint block = gl->GetUniformBlockIndex(r->prog_shade, "Layers");
-    gl->UniformBlockBinding(r->prog_shade, block, 0);
     gl->GenBuffers(1, &r->ubo_layers);
     gl->BindBuffer(GL_UNIFORM_BUFFER, r->ubo_layers);
     gl->BufferData(GL_UNIFORM_BUFFER, STYLE_MAX_LAYERS * LAYER_FLOATS * 4, NULL, GL_DYNAMIC_DRAW);
@@ -267,6 +358,7 @@ static ps_code ensure_target(render_ctx *r, int w, int h, int ow, int oh, ps_err
     gl->GenFramebuffers(1, &t->fbo_k);
     gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo_k);
     gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, t->tex_kappa, 0);
+    gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, t->rb_depth);
     GLenum st2 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
 
     t->tex_color = make_tex(gl, GL_RGBA16F, GL_RGBA, GL_FLOAT, nw, nh, GL_NEAREST);
@@ -494,11 +586,14 @@ static void illuminate(const style_illumination *il, const float in[3], float ou
 
 /* Packs the enabled layers into the std140 block (LAYER_FLOATS each) and the ramps.
  * *iso receives the packed index of the isolines' layer (-1 when it is not drawn),
- * *need_kappa whether any layer reads the curvature. */
-static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *block, int *iso, int *need_kappa)
+ * *need_kappa whether any layer reads the curvature, *features the shader features the
+ * packed layers can reach (SF_*). */
+static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *block, int *iso, int *need_kappa,
+                       unsigned *features)
 {
     GladGLContext *gl = r->gl;
     int n = 0;
+    unsigned f = 0;
     *iso = -1;
     *need_kappa = 0;
     gl->BindTexture(GL_TEXTURE_2D_ARRAY, r->tex_ramps);
@@ -550,6 +645,19 @@ static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *
         b[19] = (float)any_map;
         *need_kappa |= b[5] != 0 || L->vary[STYLE_P_ENHANCEMENT].kind == STYLE_VARY_MAP || L->nconcave > 0;
 
+        /* what the shader may reach for this layer: a feature left out must be dead code */
+        int mapped_profile = codes[STYLE_P_FALLOFF] || codes[STYLE_P_CUTOFF];
+        if (any_map) f |= SF_MAPS;
+        if (mapped_profile) f |= SF_PROFILE | SF_STEP | SF_SMOOTH;
+        for (int p = 0; p < STYLE_P_COUNT; p++)
+            if (codes[p] && L->vary[p].map.by == STYLE_BY_MASK) f |= SF_MASK;
+        if ((b[4] != 0 || codes[STYLE_P_ANISOTROPY]) && (b[0] > 0 || codes[STYLE_P_SPECULARITY])) f |= SF_ANISO;
+        if (lt->type == STYLE_LIGHT_POINT) f |= SF_POINT;
+        if (b[5] != 0 || codes[STYLE_P_ENHANCEMENT]) f |= SF_MU;
+        f |= prof.step ? SF_STEP : SF_SMOOTH;
+        if (L->geometric_term) f |= SF_GEOM;
+        f |= L->blend == STYLE_BLEND_ADD ? SF_ADD : SF_OVER;
+
         float ramp[RAMP_WIDTH * 4];
         fill_ramp(L->stops, L->nstops, 0, ramp);
         upload_ramp(r, 2 * n, ramp);
@@ -557,10 +665,12 @@ static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *
         for (int k = 0; k < L->nstops && !cm; k++)
             if (L->stops[k].vary.kind == STYLE_VARY_MAP) cm = &L->stops[k].vary;
         if (L->nconcave > 0) {
+            f |= SF_CONCAVE;
             b[18] = 2;
             fill_ramp(L->concave, L->nconcave, 0, ramp);
             upload_ramp(r, 2 * n + 1, ramp);
         } else if (cm) {
+            f |= SF_CMAP | (cm->map.by == STYLE_BY_MASK ? SF_MASK : 0);
             b[18] = 1;
             int cc[4] = {map_code(&cm->map), 0, 0, 0};
             memcpy(b + 60, cc, sizeof cc);
@@ -570,11 +680,13 @@ static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *
         }
         n++;
     }
+    if (*iso >= 0) f |= SF_ISO;
+    *features = f;
     return n;
 }
 
 /* Uploads the frame's mask images (cached by key per slot). */
-static void bind_masks(render_ctx *r, const render_options *opts)
+static void bind_masks(render_ctx *r, const shade_prog *sp, const render_options *opts)
 {
     GladGLContext *gl = r->gl;
     for (int k = 0; k < STYLE_MAX_MASKS; k++) {
@@ -593,7 +705,7 @@ static void bind_masks(render_ctx *r, const render_options *opts)
             gl->TexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, 1, 1, 0, GL_RGBA, GL_UNSIGNED_BYTE, zero);
         }
         gl->BindTexture(GL_TEXTURE_2D, r->tex_mask[k]);
-        gl->Uniform1i(r->loc.s_mask[k], 5 + k);
+        gl->Uniform1i(sp->mask[k], 5 + k);
         if (!m || !m->rgba) {
             if (r->mask_key[k]) { /* drop the last frame's image: a missing mask samples 0 */
                 const uint8_t zero[4] = {0, 0, 0, 255};
@@ -665,6 +777,8 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
     gl->Disable(GL_BLEND);
     gl->Enable(GL_DEPTH_TEST);
     gl->DepthFunc(GL_LESS);
+    gl->DepthMask(GL_TRUE);
+    gl->DepthRange(0.0, 1.0);
     gl->Disable(GL_CULL_FACE);
     double t1 = now_ms();
     if (floor_only) {
@@ -680,8 +794,25 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         if (timing) gl->Finish();
         tm.geometry_ms = now_ms() - t1;
     } else {
-        /* 1. geometry */
+        /* The layers first: what they use decides which G-buffer planes are written. */
+        float block[STYLE_MAX_LAYERS * LAYER_FLOATS];
+        int iso = -1, need_kappa = 0;
+        unsigned features = 0;
+        int nl = pack_layers(r, s, &cam, block, &iso, &need_kappa, &features);
+        shade_prog *sp = shade_get(r, features, err);
+        if (!sp) {
+            if (g == &tmp) free_gpu_mesh(gl, &tmp);
+            return err ? err->code : PS_ERR_GL;
+        }
+
+        /* 1. geometry. Tangents are read only by anisotropic layers and UVs only by mask
+         * mappings: without them those planes are neither cleared nor written (each
+         * costs a conversion and a store per sample on a CPU), and the shading program
+         * that runs never reads them (features). */
+        const GLenum bufs[] = {GL_COLOR_ATTACHMENT0, (features & SF_ANISO) ? GL_COLOR_ATTACHMENT1 : GL_NONE,
+                               GL_COLOR_ATTACHMENT2, (features & SF_MASK) ? GL_COLOR_ATTACHMENT3 : GL_NONE};
         gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_g);
+        gl->DrawBuffers(4, bufs);
         gl->ClearColor(0, 0, 0, 0);
         gl->Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
         gl->UseProgram(r->prog_geom);
@@ -692,14 +823,22 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         if (timing) gl->Finish();
         double t2 = now_ms();
         tm.geometry_ms = t2 - t1;
-        gl->Disable(GL_DEPTH_TEST);
         gl->BindVertexArray(r->empty_vao);
+        /* The full-screen passes run only where the mesh is: their triangle is pushed to
+         * depth 1 (glDepthRange(1, 1)) and tested GREATER against the geometry's depth,
+         * which is 1 exactly where no sample was drawn. llvmpipe tests depth before the
+         * fragment shader and skips blocks with no sample left, so the background costs
+         * a clear instead of a shader run per sample (docs/PERFORMANCE.md). The
+         * background samples keep the clear value: 0 for kappa, the premultiplied
+         * background for colour, which is what the shaders wrote there. */
+        gl->DepthFunc(GL_GREATER);
+        gl->DepthMask(GL_FALSE);
+        gl->DepthRange(1.0, 1.0);
 
         /* 2. curvature (skipped when no layer uses it) */
-        float block[STYLE_MAX_LAYERS * LAYER_FLOATS];
-        int iso = -1, need_kappa = 0;
-        int nl = pack_layers(r, s, &cam, block, &iso, &need_kappa);
         gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_k);
+        gl->ClearColor(0, 0, 0, 0);
+        gl->Clear(GL_COLOR_BUFFER_BIT);
         if (need_kappa) {
             gl->UseProgram(r->prog_curv);
             bind_tex(gl, 0, GL_TEXTURE_2D, r->t.tex_normal, r->loc.k_normal);
@@ -708,9 +847,6 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
             gl->Uniform1i(r->loc.k_stride, stride < 1 ? 1 : stride);
             gl->Uniform1f(r->loc.k_spp, (float)aa);
             gl->DrawArrays(GL_TRIANGLES, 0, 3);
-        } else {
-            gl->ClearColor(0, 0, 0, 0);
-            gl->Clear(GL_COLOR_BUFFER_BIT);
         }
         if (timing) gl->Finish();
         double t3 = now_ms();
@@ -721,39 +857,42 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         if (nl) gl->BufferSubData(GL_UNIFORM_BUFFER, 0, (GLsizeiptr)nl * LAYER_FLOATS * 4, block);
         gl->BindBufferBase(GL_UNIFORM_BUFFER, 0, r->ubo_layers);
         gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_c);
-        gl->UseProgram(r->prog_shade);
-        gl->Uniform1i(r->loc.s_nlayers, nl);
-        gl->Uniform4fv(r->loc.s_background, 1, s->background);
-        gl->Uniform1i(r->loc.s_ortho, cd.orthographic);
+        gl->ClearColor(s->background[0] * s->background[3], s->background[1] * s->background[3],
+                       s->background[2] * s->background[3], s->background[3]);
+        gl->Clear(GL_COLOR_BUFFER_BIT);
+        gl->UseProgram(sp->prog);
+        gl->Uniform1i(sp->nlayers, nl);
+        gl->Uniform4fv(sp->background, 1, s->background);
+        gl->Uniform1i(sp->ortho, cd.orthographic);
         const float Y[3] = {0, 1, 0}, X[3] = {1, 0, 0};
         float up[3], xv[3];
         camera_transform_dir(cam.view, Y, up);
         camera_transform_dir(cam.view, X, xv);
-        gl->Uniform3fv(r->loc.s_up, 1, up);
-        gl->Uniform3fv(r->loc.s_x, 1, xv);
-        bind_tex(gl, 0, GL_TEXTURE_2D, r->t.tex_normal, r->loc.s_normal);
-        bind_tex(gl, 1, GL_TEXTURE_2D, r->t.tex_tangent, r->loc.s_tangent);
-        bind_tex(gl, 2, GL_TEXTURE_2D, r->t.tex_position, r->loc.s_position);
-        bind_tex(gl, 3, GL_TEXTURE_2D, r->t.tex_kappa, r->loc.s_kappa);
-        bind_tex(gl, 4, GL_TEXTURE_2D_ARRAY, r->tex_ramps, r->loc.s_ramps);
-        bind_tex(gl, 9, GL_TEXTURE_2D, r->t.tex_uv, r->loc.s_uv);
-        bind_masks(r, opts);
+        gl->Uniform3fv(sp->up, 1, up);
+        gl->Uniform3fv(sp->x, 1, xv);
+        bind_tex(gl, 0, GL_TEXTURE_2D, r->t.tex_normal, sp->normal);
+        bind_tex(gl, 1, GL_TEXTURE_2D, r->t.tex_tangent, sp->tangent);
+        bind_tex(gl, 2, GL_TEXTURE_2D, r->t.tex_position, sp->position);
+        bind_tex(gl, 3, GL_TEXTURE_2D, r->t.tex_kappa, sp->kappa);
+        bind_tex(gl, 4, GL_TEXTURE_2D_ARRAY, r->tex_ramps, sp->ramps);
+        bind_tex(gl, 9, GL_TEXTURE_2D, r->t.tex_uv, sp->uv);
+        bind_masks(r, sp, opts);
         float inv_view[16];
         /* the view is rigid: its inverse is the transposed rotation and the eye */
         for (int i = 0; i < 3; i++)
             for (int j = 0; j < 3; j++) inv_view[i * 4 + j] = cam.view[j * 4 + i];
         inv_view[3] = inv_view[7] = inv_view[11] = 0;
         inv_view[12] = cam.eye[0], inv_view[13] = cam.eye[1], inv_view[14] = cam.eye[2], inv_view[15] = 1;
-        gl->UniformMatrix4fv(r->loc.s_inv_view, 1, GL_FALSE, inv_view);
+        gl->UniformMatrix4fv(sp->inv_view, 1, GL_FALSE, inv_view);
         float dx = cam.eye[0] - m->center[0], dy = cam.eye[1] - m->center[1], dz = cam.eye[2] - m->center[2];
         float dist = sqrtf(dx * dx + dy * dy + dz * dz);
-        gl->Uniform2f(r->loc.s_depth, dist - m->radius, 2 * m->radius);
+        gl->Uniform2f(sp->depth, dist - m->radius, 2 * m->radius);
         float hspan = m->bounds_max[1] - m->bounds_min[1];
-        gl->Uniform2f(r->loc.s_height, m->bounds_min[1], hspan > 0 ? hspan : 1);
-        gl->Uniform1i(r->loc.s_iso, iso);
-        gl->Uniform1i(r->loc.s_iso_count, s->isolines.count > 0 ? s->isolines.count : 8);
-        gl->Uniform4fv(r->loc.s_iso_color, 1, s->isolines.rgba);
-        gl->Uniform1f(r->loc.s_iso_width, s->isolines.width * (float)aa);
+        gl->Uniform2f(sp->height, m->bounds_min[1], hspan > 0 ? hspan : 1);
+        gl->Uniform1i(sp->iso, iso);
+        gl->Uniform1i(sp->iso_count, s->isolines.count > 0 ? s->isolines.count : 8);
+        gl->Uniform4fv(sp->iso_color, 1, s->isolines.rgba);
+        gl->Uniform1f(sp->iso_width, s->isolines.width * (float)aa);
         gl->DrawArrays(GL_TRIANGLES, 0, 3);
         if (timing) gl->Finish();
         tm.shading_ms = now_ms() - t3;
@@ -762,6 +901,9 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
     /* 4. resolve and read back */
     double t4 = now_ms();
     gl->Disable(GL_DEPTH_TEST);
+    gl->DepthMask(GL_TRUE);
+    gl->DepthRange(0.0, 1.0);
+    gl->DepthFunc(GL_LESS);
     gl->BindVertexArray(r->empty_vao);
     gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_out);
     gl->Viewport(0, 0, ow, oh);
@@ -811,9 +953,11 @@ void render_destroy(render_ctx *r)
     for (int i = 0; i < r->nmeshes; i++) free_gpu_mesh(gl, &r->meshes[i]);
     free(r->meshes);
     free_target(gl, &r->t);
-    GLuint progs[] = {r->prog_geom, r->prog_curv, r->prog_shade, r->prog_resolve, r->prog_flat};
-    for (int i = 0; i < 5; i++)
+    GLuint progs[] = {r->prog_geom, r->prog_curv, r->prog_resolve, r->prog_flat};
+    for (int i = 0; i < 4; i++)
         if (progs[i]) gl->DeleteProgram(progs[i]);
+    for (int i = 0; i < SHADE_VARIANTS; i++)
+        if (r->shade[i].prog) gl->DeleteProgram(r->shade[i].prog);
     if (r->ubo_layers) gl->DeleteBuffers(1, &r->ubo_layers);
     if (r->tex_ramps) gl->DeleteTextures(1, &r->tex_ramps);
     if (r->empty_vao) gl->DeleteVertexArrays(1, &r->empty_vao);

@@ -139,7 +139,10 @@ void shading_ramp_sample(const float *at, const float *rgba, int nstops, double 
         return;
     }
     int lo = hi - 1;
-    double span = at[hi] - at[lo];
+    /* In double, like x - at[lo]: a span rounded in float makes w overshoot 1 (by ~2e-8),
+     * and the colour leave [0,1] (found by tests/fuzz/fuzz_ramp). */
+    double span = (double)at[hi] - (double)at[lo];
     double w = span > 0 ? (x - at[lo]) / span : 1;
+    if (w > 1) w = 1;
     for (int c = 0; c < 4; c++) out[c] = rgba[4 * lo + c] * (1 - w) + rgba[4 * hi + c] * w;
 }

@@ -785,6 +785,9 @@ static ps_code parse_map(sp_ctx *c, json_t *v, style *s, style_map *m)
         if ((rc = vec3_value(c, axis, a))) return rc;
         double l = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
         if (!(l > 0)) return fail(c, PS_ERR_INVALID, "must not be the zero vector");
+        /* normalised once: an axis already of unit length is kept as given, so that the
+         * canonical form reads back to itself (as light directions; found by fuzz_ramp) */
+        if (fabs(l - 1) <= 1e-6) l = 1;
         for (int k = 0; k < 3; k++) m->axis[k] = (float)(a[k] / l);
         path_pop(c, old);
     }

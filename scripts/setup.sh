@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs every Debian package primshade needs to build, test and run, and the
 # npm packages of the browser tests. Idempotent and quiet when all is there.
-# Usage: scripts/setup.sh [--runtime]   (--runtime: only what `primshade serve` needs)
+# Usage: scripts/setup.sh [--runtime|--bench]   (--runtime: only what `primshade serve`
+# needs; --bench: also the benchmarks' tools and peers)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -13,8 +14,12 @@ libpng-dev libcurl4-openssl-dev python3 python3-glad"
 TEST_PKGS="assimp-testmodels chromium curl valgrind clang libclang-rt-14-dev \
 systemd python3-yaml"
 
+# Only for bench/ (scripts/setup.sh --bench): the load generator, plots and the peers.
+BENCH_PKGS="wrk gnuplot-nox f3d xvfb xauth blender python3-numpy"
+
 pkgs="$RUNTIME_PKGS"
 [ "${1:-}" = "--runtime" ] || pkgs="$pkgs $BUILD_PKGS $TEST_PKGS"
+[ "${1:-}" = "--bench" ] && pkgs="$pkgs $BENCH_PKGS"
 # Node.js may come from elsewhere (a newer nodejs that conflicts with Debian's npm):
 # take Debian's only when there is none.
 if [ "${1:-}" != "--runtime" ] && ! command -v npm >/dev/null 2>&1; then pkgs="$pkgs nodejs npm"; fi
@@ -31,6 +36,10 @@ if [ -n "$missing" ]; then
   $SUDO apt-get install -y -qq --no-install-recommends $missing >/dev/null
 fi
 
+if [ "${1:-}" = "--bench" ] && [ ! -d bench/node_modules ]; then
+  echo "setup: installing npm bench packages" >&2
+  (cd bench && PUPPETEER_SKIP_DOWNLOAD=1 npm ci --no-audit --no-fund --silent)
+fi
 if [ "${1:-}" != "--runtime" ] && [ ! -d tests/web/node_modules/playwright-core ]; then
   echo "setup: installing npm test packages" >&2
   (cd tests/web && npm ci --no-audit --no-fund --silent)

@@ -207,7 +207,7 @@ int api_gauges(void *user, metrics_gauge *out, int max)
         {"primshade_render_in_flight", "Render jobs admitted and not finished (waiting, rendering, encoding).", in_flight},
         {"primshade_render_queue_capacity", "Render jobs that may wait before 503.", (double)a->cfg->queue},
         {"primshade_workers_ready", "Render workers with a working GL context.", ready},
-        {"primshade_workers", "Render workers configured.", (double)(ready + starting + failed) },
+        {"primshade_workers", "Render workers configured.", (double)(a->pool ? pool_info(a->pool, NULL, 0) : 0)},
         {"primshade_response_cache_bytes", "Bytes held by the response cache.", (double)cbytes},
         {"primshade_response_cache_entries", "Responses held by the response cache.", (double)centries},
         {"primshade_mesh_cache_bytes", "Bytes of imported meshes held in memory.", (double)mbytes},

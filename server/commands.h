@@ -9,5 +9,6 @@ int cli_validate(int argc, char **argv);   /* cli.c: validate STYLE.json */
 int cli_info(int argc, char **argv);       /* cli.c: backends, GL renderer and version */
 int serve_main(int argc, char **argv);     /* serve.c: the HTTP daemon */
 int cli_thumbnails(int argc, char **argv); /* thumbnails.c: a folder of meshes in one process */
+int cli_bench(int argc, char **argv);      /* bench.c: stage timings of one style, against the floor */
 
 #endif

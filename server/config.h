@@ -67,7 +67,9 @@
     X(INT, llvmpipe_threads, 0, 0, 64, "LP_NUM_THREADS for software rendering; 0 leaves Mesa's default") \
     X(BOOL, access_log, true, 0, 1, "one line per request on stderr (method, path, status, bytes, ms)")  \
     X(INT, test_fail_gl_every, 0, 0, 1000000,                                                       \
-      "testing only: every Nth frame of a worker fails as a lost GL context (0: never)")
+      "testing only: every Nth frame of a worker fails as a lost GL context (0: never)")           \
+    X(INT, test_fail_gl_open, 0, 0, 1000000,                                                        \
+      "testing only: worker 0's first N attempts to open a GL context fail (0: never)")
 
 #define CONFIG_T_STR const char *
 #define CONFIG_T_INT long

@@ -2,6 +2,7 @@
  * table. See http.h for the threading contract. */
 #define _GNU_SOURCE
 #include "http.h"
+#include "http_parse.h"
 
 #include <arpa/inet.h>
 #include <errno.h>
@@ -53,7 +54,7 @@ int http_status_for(ps_code code)
     return (int)code >= 0 && code < PS_ERR_COUNT_ && code_status[code] ? code_status[code] : 500;
 }
 
-#define MAX_PARAMS 4
+#define MAX_PARAMS HTTP_MAX_PARAMS
 #define HTTP_DRAIN_MAX (16u * 1024 * 1024)
 #define MAX_HEADERS 16
 
@@ -113,26 +114,24 @@ static double elapsed_ms(const struct timespec *t0)
 
 /* ---- routing ---- */
 
-/* Matches path against pattern; on success fills the request's parameters. */
-static bool route_match(const http_route *rt, const char *path, http_req *r)
+bool http_route_match(const http_route *rt, const char *path, http_match *m)
 {
     if (rt->rest && !strncmp(path, "/v1/", 4)) return false;
     const char *p = rt->pattern, *s = path;
-    int n = 0;
-    const char *names[MAX_PARAMS];
-    const char *vstart[MAX_PARAMS];
-    size_t vlen[MAX_PARAMS];
+    http_match local;
+    if (!m) m = &local;
+    m->n = 0;
     while (*p) {
         if (*p == '{') {
             const char *close = strchr(p, '}');
-            if (!close || n == MAX_PARAMS) return false;
+            if (!close || m->n == HTTP_MAX_PARAMS) return false;
             bool last = close[1] == '\0';
             const char *end = (rt->rest && last) ? s + strlen(s) : s + strcspn(s, "/");
             if (end == s) return false;  /* parameters are never empty */
-            names[n] = p + 1;
-            vstart[n] = s;
-            vlen[n] = (size_t)(end - s);
-            n++;
+            m->names[m->n] = p + 1;
+            m->start[m->n] = s;
+            m->len[m->n] = (size_t)(end - s);
+            m->n++;
             s = end;
             p = close + 1;
             continue;
@@ -141,13 +140,20 @@ static bool route_match(const http_route *rt, const char *path, http_req *r)
         p++;
         s++;
     }
-    if (*s) return false;
+    return *s == '\0';
+}
+
+/* Matches path against the route; on success fills the request's parameters. */
+static bool route_match(const http_route *rt, const char *path, http_req *r)
+{
+    http_match m;
+    if (!http_route_match(rt, path, &m)) return false;
     if (r) {
-        for (int i = 0; i < n; i++) {
-            r->param_names[i] = names[i];
-            r->param_values[i] = strndup(vstart[i], vlen[i]);
+        for (int i = 0; i < m.n; i++) {
+            r->param_names[i] = m.names[i];
+            r->param_values[i] = strndup(m.start[i], m.len[i]);
         }
-        r->nparams = n;
+        r->nparams = m.n;
     }
     return true;
 }
@@ -379,17 +385,28 @@ static void on_completed(void *cls, struct MHD_Connection *conn, void **req_cls,
     pthread_mutex_unlock(&s->lock);
 }
 
-static bool token_ok(const http_server *s, const http_req *r)
+bool http_token_ok(const char *got, const char *want)
 {
-    const char *want = s->desc.token;
     if (!want || !want[0]) return true;
-    const char *got = http_header(r, "Authorization");
     if (!got || strncasecmp(got, "Bearer ", 7) != 0) return false;
     got += 7;
     size_t a = strlen(got), b = strlen(want);
     unsigned diff = (unsigned)(a ^ b);
     for (size_t i = 0; i < b; i++) diff |= (unsigned)(unsigned char)want[i] ^ (unsigned)(unsigned char)(i < a ? got[i] : 0);
     return diff == 0;  /* compared in time independent of where they differ */
+}
+
+static bool token_ok(const http_server *s, const http_req *r)
+{
+    return http_token_ok(http_header(r, "Authorization"), s->desc.token);
+}
+
+bool http_parse_length(const char *text, unsigned long long *n)
+{
+    char *end;
+    errno = 0;
+    *n = strtoull(text, &end, 10);
+    return !errno && !*end && end != text;
 }
 
 /* Route look-up, method check, auth and body caps for a new request; replies at once
@@ -451,10 +468,8 @@ static void req_begin(http_server *s, http_req *r)
         return;
     }
     if (cl) {
-        char *end;
-        errno = 0;
-        unsigned long long n = strtoull(cl, &end, 10);
-        if (errno || *end || end == cl) {
+        unsigned long long n;
+        if (!http_parse_length(cl, &n)) {
             http_reply_error(r, 400, "bad_request", NULL, "Content-Length is not a number");
             return;
         }
@@ -509,7 +524,7 @@ static void req_chunk(http_req *r, const char *data, size_t n)
             ssize_t w = write(r->spool_fd, data + off, n - off);
             if (w < 0 && errno == EINTR) continue;
             if (w <= 0) {
-                bool full = errno == ENOSPC || errno == EDQUOT;
+                bool full = errno == ENOSPC || errno == EDQUOT || errno == EFBIG;
                 http_reply_error(r, full ? 507 : 500, full ? "no_space" : "io", NULL, "cannot store the upload: %s",
                                  strerror(errno));
                 return;
@@ -689,7 +704,12 @@ http_server *http_start(const http_desc *desc, ps_error *err)
         free(s);
         return NULL;
     }
-    unsigned flags = MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_EPOLL | MHD_ALLOW_SUSPEND_RESUME | MHD_USE_ERROR_LOG;
+    /* poll(), not epoll: libmicrohttpd 0.9.75's edge-triggered epoll misses a client's
+     * FIN that arrives with the last bytes of a partial body, and such a connection (its
+     * spool file, its memory) then stayed until the connection timeout instead of going
+     * at once (tests/http/test_faults.py). Each HTTP thread polls at most
+     * max_connections / threads sockets, where poll() costs nothing measurable. */
+    unsigned flags = MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_POLL | MHD_ALLOW_SUSPEND_RESUME | MHD_USE_ERROR_LOG;
     if (ss.ss_family == AF_INET6) flags |= MHD_USE_IPv6;
     s->mhd = MHD_start_daemon(flags, 0, NULL, NULL, on_request, s,
                               MHD_OPTION_EXTERNAL_LOGGER, on_log, NULL,

@@ -13,6 +13,7 @@ static const struct {
     {"render", cli_render, "render STYLE.json -o OUT.png [--backend B] [--width W --height H] [--mesh-dir DIR]"},
     {"validate", cli_validate, "validate STYLE.json and print it with every default filled"},
     {"thumbnails", cli_thumbnails, "thumbnails --style STYLE.json [--size WxH] [-j N] [--server URL] -o OUTDIR INPUT..."},
+    {"bench", cli_bench, "bench STYLE.json [--runs N] [--backend B]: median and spread of every stage, and the floor"},
     {"info", cli_info, "list the GL backends found, with their renderer and version"},
 };
 

@@ -22,6 +22,7 @@ typedef struct worker {
     pool_worker_info info;        /* under p->lock */
     forget_item *forget;          /* under p->lock */
     unsigned long long since_fault;
+    int opens_failed;             /* testing: simulated failures so far (fail_gl_open) */
 } worker;
 
 struct pool {
@@ -58,6 +59,12 @@ const char *pool_state_name(pool_worker_state s)
 static bool open_gl(worker *w, gl_context **gl, render_ctx **r, char *why, size_t n)
 {
     ps_error err = {0};
+    if (w->index == 0 && w->opens_failed < w->p->desc.fail_gl_open) {
+        w->opens_failed++;
+        snprintf(why, n, "cannot create a GL context (simulated for testing: %d of %d)", w->opens_failed,
+                 w->p->desc.fail_gl_open);
+        return false;
+    }
     *gl = gl_backend_open(&w->p->desc.backend, &err);
     if (!*gl) {
         snprintf(why, n, "%s", err.message);
@@ -112,6 +119,31 @@ static void to_encoder(pool *p, pool_job *job)
     pthread_mutex_unlock(&p->lock);
 }
 
+/* Opens the worker's context again and again, backing off (1, 2, 4 ... 30 s) while that
+ * fails, with why in its state; false when the pool stops first. */
+static bool reopen_gl(worker *w, gl_context **gl, render_ctx **r, char *why, size_t n, const char *what)
+{
+    pool *p = w->p;
+    int delay = 0;
+    do {
+        delay = delay ? (delay * 2 > 30 ? 30 : delay * 2) : 1;
+        fprintf(stderr, "primshade: worker %d: cannot %s its context (%s); retrying in %d s\n", w->index, what, why,
+                delay);
+        pthread_mutex_lock(&p->lock);
+        snprintf(w->info.error, sizeof w->info.error, "%s", why);
+        struct timespec until;
+        clock_gettime(CLOCK_REALTIME, &until);
+        until.tv_sec += delay;
+        if (!p->stopping) pthread_cond_timedwait(&p->wake, &p->lock, &until);
+        bool give_up = p->stopping;
+        pthread_mutex_unlock(&p->lock);
+        if (give_up) return false;
+    } while (!open_gl(w, gl, r, why, n));
+    fprintf(stderr, "primshade: worker %d: context %s (%s)\n", w->index, !strcmp(what, "open") ? "opened" : "rebuilt",
+            w->info.backend);
+    return true;
+}
+
 static void *worker_main(void *arg)
 {
     worker *w = arg;
@@ -119,14 +151,16 @@ static void *worker_main(void *arg)
     gl_context *gl = NULL;
     render_ctx *r = NULL;
     char why[320];
-    bool started = open_gl(w, &gl, &r, why, sizeof why);
-    pthread_mutex_lock(&p->lock);
-    if (!started) {
+    if (!open_gl(w, &gl, &r, why, sizeof why)) {
+        /* Reported as failed meanwhile. When every worker fails at start the daemon exits
+         * (nothing can render: a missing driver, not a transient fault); while another
+         * one serves, this one keeps trying. */
+        pthread_mutex_lock(&p->lock);
         w->info.state = POOL_FAILED;
         snprintf(w->info.error, sizeof w->info.error, "%s", why);
+        pthread_mutex_unlock(&p->lock);
+        if (!reopen_gl(w, &gl, &r, why, sizeof why, "open")) goto out;
     }
-    pthread_mutex_unlock(&p->lock);
-    if (!started) return NULL;  /* the daemon decides (exit when no worker started) */
 
     for (;;) {
         pthread_mutex_lock(&p->lock);
@@ -198,22 +232,10 @@ static void *worker_main(void *arg)
                         job->err.message);
                 to_encoder(p, job);
                 close_gl(&gl, &r);
-                int delay = 0;
-                while (!open_gl(w, &gl, &r, why, sizeof why)) {
-                    delay = delay ? (delay * 2 > 30 ? 30 : delay * 2) : 1;
-                    fprintf(stderr, "primshade: worker %d: cannot rebuild its context (%s); retrying in %d s\n",
-                            w->index, why, delay);
-                    pthread_mutex_lock(&p->lock);
-                    snprintf(w->info.error, sizeof w->info.error, "%s", why);
-                    struct timespec until;
-                    clock_gettime(CLOCK_REALTIME, &until);
-                    until.tv_sec += delay;
-                    if (!p->stopping) pthread_cond_timedwait(&p->wake, &p->lock, &until);
-                    bool give_up = p->stopping;
-                    pthread_mutex_unlock(&p->lock);
-                    if (give_up) goto out;
-                }
-                fprintf(stderr, "primshade: worker %d: context rebuilt (%s)\n", w->index, w->info.backend);
+                if (open_gl(w, &gl, &r, why, sizeof why))
+                    fprintf(stderr, "primshade: worker %d: context rebuilt (%s)\n", w->index, w->info.backend);
+                else if (!reopen_gl(w, &gl, &r, why, sizeof why, "rebuild"))
+                    goto out;
                 continue;
             }
         }

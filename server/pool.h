@@ -10,7 +10,8 @@
  *
  * Contexts open concurrently in the workers at start; pool_info reports them. A context
  * that fails (PS_ERR_GL from a frame) is destroyed and rebuilt by its worker, with back-off;
- * meanwhile it counts as not ready.
+ * meanwhile it counts as not ready. A worker that cannot open its context at start is
+ * POOL_FAILED and keeps trying with the same back-off (the daemon exits when all fail).
  *
  * Does: run jobs. Does NOT: parse HTTP or JSON, or call GL itself (render.h does).
  */
@@ -71,13 +72,15 @@ typedef struct pool_desc {
     metrics *metrics;             /* may be NULL */
     int fail_gl_every;            /* testing: every Nth frame of a worker fails as if its
                                      context were lost (0: never) */
+    int fail_gl_open;             /* testing: worker 0's first N attempts to open a context fail
+                                     as if none could be created (0: never) */
 } pool_desc;
 
 typedef enum pool_worker_state {
     POOL_STARTING = 0,
     POOL_READY,
     POOL_REBUILDING,              /* its context failed; being reopened */
-    POOL_FAILED,                  /* could not open a context (at start) */
+    POOL_FAILED,                  /* could not open a context at start (retrying) */
     POOL_STOPPED,
 } pool_worker_state;
 

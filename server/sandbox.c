@@ -9,6 +9,7 @@
 
 #include <errno.h>
 #include <fcntl.h>
+#include <limits.h>
 #include <poll.h>
 #include <signal.h>
 #include <spawn.h>
@@ -45,6 +46,33 @@ typedef struct wire_mesh {
 } wire_mesh;
 
 extern char **environ;
+
+/* Under valgrind, /proc/self/exe is valgrind's own launcher, which refuses to be run as
+ * the client; the client's path (valgrind reports it for a readlink of /proc/self/exe)
+ * is spawned instead, so that imports work in tests/leaks/. Nowhere else: the running
+ * binary's inode is what must be executed (a binary replaced on disk by an upgrade may
+ * speak another wire format). */
+#if defined(__has_include)
+#if __has_include(<valgrind/valgrind.h>)
+#include <valgrind/valgrind.h>
+#define SANDBOX_ON_VALGRIND() (RUNNING_ON_VALGRIND != 0)
+#endif
+#endif
+#ifndef SANDBOX_ON_VALGRIND
+#define SANDBOX_ON_VALGRIND() 0
+#endif
+
+static const char *child_exe(char *buf, size_t n)
+{
+    if (SANDBOX_ON_VALGRIND()) {
+        ssize_t len = readlink("/proc/self/exe", buf, n - 1);
+        if (len > 0) {
+            buf[len] = '\0';
+            return buf;
+        }
+    }
+    return "/proc/self/exe";
+}
 
 /* ---------------------------------------------------------------- child side */
 
@@ -242,7 +270,8 @@ mesh *sandbox_import(const char *path, const char *hint, sandbox_mode mode, cons
     posix_spawnattr_setsigdefault(&attr, &defaults);
     posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
     pid_t pid;
-    int rc = posix_spawn(&pid, "/proc/self/exe", &fa, &attr, argv, environ);
+    char exe[PATH_MAX];
+    int rc = posix_spawn(&pid, child_exe(exe, sizeof exe), &fa, &attr, argv, environ);
     posix_spawn_file_actions_destroy(&fa);
     posix_spawnattr_destroy(&attr);
     close(pfd[1]);

@@ -105,6 +105,9 @@ int serve_main(int argc, char **argv)
     sigaddset(&stop, SIGTERM);
     pthread_sigmask(SIG_BLOCK, &stop, NULL);
     signal(SIGPIPE, SIG_IGN);
+    /* Under a file-size limit (ulimit -f) a write past it fails with EFBIG, answered
+     * 507, instead of the signal killing the daemon. */
+    signal(SIGXFSZ, SIG_IGN);
 
     config_log(&cfg, stderr);
     if (!sandbox_memory_limited())
@@ -141,7 +144,8 @@ int serve_main(int argc, char **argv)
     pool_desc pd = {.workers = (int)cfg.workers, .encoders = (int)cfg.encoders, .queue = (int)cfg.queue,
                     .backend = {.kind = kind, .prefer_software = cfg.software},
                     .render = {.mesh_cache_bytes = (size_t)cfg.gpu_mesh_cache_bytes},
-                    .meshes = a.meshes, .mask_dir = a.meshref.mesh_dir, .metrics = a.metrics, .fail_gl_every = (int)cfg.test_fail_gl_every};
+                    .meshes = a.meshes, .mask_dir = a.meshref.mesh_dir, .metrics = a.metrics, .fail_gl_every = (int)cfg.test_fail_gl_every,
+                    .fail_gl_open = (int)cfg.test_fail_gl_open};
     a.pool = pool_create(&pd, &err);
     if (!a.pool) {
         fprintf(stderr, "primshade: %s\n", err.message);
@@ -174,13 +178,16 @@ int serve_main(int argc, char **argv)
         int ready, starting, failed;
         pool_counts(a.pool, &ready, &starting, &failed);
         if (ready && !announced) {
-            pool_worker_info info[1];
-            pool_info(a.pool, info, 1);
-            fprintf(stderr, "primshade: ready: %d of %d workers up (%s, %s)\n", ready, ready + starting + failed,
-                    info[0].backend[0] ? info[0].backend : "?", info[0].renderer);
+            pool_worker_info info[64];
+            int n = pool_info(a.pool, info, 64), up = 0;
+            while (up < n - 1 && up < 63 && info[up].state != POOL_READY) up++;  /* name a worker that is up */
+            fprintf(stderr, "primshade: ready: %d of %d workers up (%s, %s)\n", ready, n,
+                    info[up].backend[0] ? info[up].backend : "?", info[up].renderer);
             announced = true;
         }
-        if (!ready && !starting && failed) {
+        /* Only before any worker was ever up: later, failed and rebuilding workers keep
+         * trying while the daemon serves what it can (503 gl meanwhile). */
+        if (!announced && !ready && !starting && failed) {
             pool_worker_info info[1];
             pool_info(a.pool, info, 1);
             fprintf(stderr, "primshade: no GL context could be created: %s\n", info[0].error);

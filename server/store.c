@@ -36,8 +36,10 @@ bool store_id_ok(const char *id)
 static ps_code io_error(ps_error *err, const char *what, const char *path)
 {
     int e = errno;
-    return ps_error_set(err, e == ENOSPC || e == EDQUOT ? PS_ERR_NO_SPACE : PS_ERR_IO, NULL, "%s %s: %s", what,
-                        path, strerror(e));
+    /* EFBIG: over a file-size limit (ulimit -f), which is no room left as far as the
+     * client is concerned. */
+    bool full = e == ENOSPC || e == EDQUOT || e == EFBIG;
+    return ps_error_set(err, full ? PS_ERR_NO_SPACE : PS_ERR_IO, NULL, "%s %s: %s", what, path, strerror(e));
 }
 
 static int mkdir_p(const char *path)

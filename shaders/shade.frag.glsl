@@ -15,6 +15,55 @@
 #define MAX_LAYERS 16
 #define PI 3.14159265358979
 
+// Features, given by core/render.c as #defines after the #version line: the program is
+// specialised to the parts of the model that the style's enabled layers use, because
+// llvmpipe (Mesa 22) runs both sides of every branch under a mask, so code that no layer
+// needs would cost every pixel (docs/PERFORMANCE.md). A feature left undefined is on: the
+// unspecialised program evaluates everything. Turning one off must only remove code that
+// the style cannot reach.
+#ifndef PS_F_MAPS
+#define PS_F_MAPS 1     // some numeric parameter is mapped per pixel
+#endif
+#ifndef PS_F_PROFILE
+#define PS_F_PROFILE 1  // fall-off or cut-off mapped per pixel (beta, gamma per pixel)
+#endif
+#ifndef PS_F_MASK
+#define PS_F_MASK 1     // some mapping samples a mask image
+#endif
+#ifndef PS_F_ANISO
+#define PS_F_ANISO 1    // some layer's anisotropy may be non-zero
+#endif
+#ifndef PS_F_POINT
+#define PS_F_POINT 1    // some layer is lit by a point light
+#endif
+#ifndef PS_F_MU
+#define PS_F_MU 1       // some layer's enhancement may be non-zero
+#endif
+#ifndef PS_F_CONCAVE
+#define PS_F_CONCAVE 1  // some layer has a concave ramp
+#endif
+#ifndef PS_F_CMAP
+#define PS_F_CMAP 1     // some layer's colours are mapped per pixel
+#endif
+#ifndef PS_F_ISO
+#define PS_F_ISO 1      // isolines are drawn
+#endif
+#ifndef PS_F_STEP
+#define PS_F_STEP 1     // some layer may have the step profile
+#endif
+#ifndef PS_F_SMOOTH
+#define PS_F_SMOOTH 1   // some layer may have a smooth profile
+#endif
+#ifndef PS_F_GEOM
+#define PS_F_GEOM 1     // some layer has the geometric term
+#endif
+#ifndef PS_F_ADD
+#define PS_F_ADD 1      // some layer blends with "add"
+#endif
+#ifndef PS_F_OVER
+#define PS_F_OVER 1     // some layer blends with alpha, multiply or screen
+#endif
+
 struct Layer {
     vec4 a;        // alpha (specularity), tau (rad), beta, gamma
     vec4 b;        // lambda, mu (rad), chi, opacity
@@ -70,9 +119,13 @@ float map_weight(int code, vec2 from, vec3 pos, vec2 uv)
     } else if (by == 2) {
         q = ((u_inv_view * vec4(pos, 1.0)).y - u_height.x) / u_height.y;
     } else {
+#if PS_F_MASK
         vec2 st = vec2(uv.x, 1.0 - uv.y);
         q = mask == 0 ? texture(u_mask0, st).r : mask == 1 ? texture(u_mask1, st).r
           : mask == 2 ? texture(u_mask2, st).r : texture(u_mask3, st).r;
+#else
+        q = 0.0;
+#endif
     }
     float t = clamp((q - from.x) / (from.y - from.x), 0.0, 1.0);
     if (ease == 1) return t * t * (3.0 - 2.0 * t);
@@ -127,18 +180,27 @@ void main()
         float alpha = L.a.x, tau0 = L.a.y, beta = L.a.z, gam = L.a.w;
         float lambda = L.b.x, mu = L.b.y, chi = L.b.z, opacity = L.b.w;
         bool step_ = L.flags.x != 0;
+#if PS_F_MAPS
         if (L.fc.w > 0.5) {  // some parameter is mapped per pixel
             alpha = clamp(param(L, 0, alpha, pos.xyz, uv), 0.0, 1.0);
             tau0 = param(L, 1, tau0, pos.xyz, uv);
             float f = param(L, 2, L.fc.x, pos.xyz, uv), cc = param(L, 3, L.fc.y, pos.xyz, uv);
+#if PS_F_PROFILE
             if (L.map0.z != 0 || L.map0.w != 0) profile(f, max(cc, f), beta, gam, step_);
+#endif
             lambda = clamp(param(L, 4, lambda, pos.xyz, uv), -0.999999, 0.999999);
             mu = param(L, 5, mu, pos.xyz, uv);
             chi = param(L, 6, chi, pos.xyz, uv);
             opacity = clamp(param(L, 7, opacity, pos.xyz, uv), 0.0, 1.0);
         }
+#endif
+#if PS_F_POINT
         vec3 l = L.light.w > 0.5 ? normalize(L.light.xyz - pos.xyz) : normalize(L.light.xyz);
+#else
+        vec3 l = normalize(L.light.xyz);
+#endif
         vec3 vv = v;
+#if PS_F_ANISO
         vec3 h = l + v;
         if (lambda != 0.0 && alpha > 0.0 && dot(h, h) > 1e-12) {
             h = normalize(h);
@@ -150,45 +212,81 @@ void main()
             vec3 ht = normalize(s * dot(h, t) * t + (1.0 / s) * dot(h, b) * b + dot(h, n) * n);
             vv = reflect(-l, ht);
         }
+#endif
         vec3 r = reflect(-vv, n);
         vec3 d = (1.0 - alpha) * n + alpha * r;
         d = dot(d, d) > 1e-12 ? normalize(d) : n;
+#if PS_F_MU
         float tau = tau0 + (mu != 0.0 ? mu * tanh(kappa * chi) : 0.0);
+#else
+        float tau = tau0;
+#endif
         float u_raw = acos(clamp(dot(d, l), -1.0, 1.0)) - tau;
+#if PS_F_ISO
         if (i == u_iso) iso_u = u_raw;
+#endif
         float u = clamp(u_raw, 0.0, PI);
-        float I;
+        float I = 0.0;
+#if PS_F_STEP && PS_F_SMOOTH
         if (step_) {
+#endif
+#if PS_F_STEP
             I = u <= 0.0 ? 1.0 : 0.0;
+#endif
+#if PS_F_STEP && PS_F_SMOOTH
         } else {
+#endif
+#if PS_F_SMOOTH
             // beta + (1 - beta) cos u, written as 1 - (1 - beta) 2 sin^2(u/2) so that the
             // large |beta| of small cut-offs does not cancel in float.
             float sh = sin(0.5 * u);
             float x = 1.0 - (1.0 - beta) * 2.0 * sh * sh;
             I = x > 0.0 ? pow(x, gam) : 0.0;
+#endif
+#if PS_F_STEP && PS_F_SMOOTH
         }
+#endif
+#if PS_F_GEOM
         if (L.flags.w != 0) I *= (1.0 - alpha) + alpha * dot(n, l);
+#endif
         I = clamp(I, 0.0, 1.0);
         vec3 rc = vec3((u / PI) * (255.0 / 256.0) + 0.5 / 256.0, 0.5, float(2 * i));
         vec4 K = texture(u_ramps, rc);
+#if PS_F_CONCAVE
         if (L.fc.z > 1.5) {         // concave ramp: w = 1 convex (main ramp), 0 concave
             float w = 0.5 * (1.0 + tanh(kappa * chi));
             K = mix(texture(u_ramps, rc + vec3(0.0, 0.0, 1.0)), K, w);
-        } else if (L.fc.z > 0.5) {  // colours mapped per pixel: the two ends' ramps
+        }
+#endif
+#if PS_F_CMAP
+        if (L.fc.z > 0.5 && L.fc.z <= 1.5) {  // colours mapped per pixel: the two ends' ramps
             K = mix(K, texture(u_ramps, rc + vec3(0.0, 0.0, 1.0)), map_weight(L.cmap.x, L.crange.xy, pos.xyz, uv));
         }
+#endif
         float as = I * opacity * K.a;
         vec3 cs = K.rgb;
         int mode = L.flags.y;
-        if (mode == 1) {               // add (plus-lighter)
+#if PS_F_ADD && PS_F_OVER
+        if (mode == 1) {
+#endif
+#if PS_F_ADD
+            // add (plus-lighter)
             acc = vec4(acc.rgb + as * cs, min(1.0, acc.a + as));
+#endif
+#if PS_F_ADD && PS_F_OVER
         } else {
+#endif
+#if PS_F_OVER
             float ab = acc.a;
             vec3 cb = ab > 0.0 ? acc.rgb / ab : vec3(0.0);
             vec3 mixed = (1.0 - ab) * cs + ab * blend_fn(mode, cb, cs);
             acc = vec4(as * mixed + (1.0 - as) * acc.rgb, as + ab * (1.0 - as));
+#endif
+#if PS_F_ADD && PS_F_OVER
         }
+#endif
     }
+#if PS_F_ISO
     if (u_iso >= 0) {
         // Isolines of u at k pi / count, k = 0..count-1 (k = 0 is the edge of the extent,
         // where u leaves 0), anti-aliased over the screen-space gradient of u.
@@ -198,5 +296,6 @@ void main()
         float cover = clamp(0.5 * u_iso_width - dist + 0.5, 0.0, 1.0) * u_iso_color.a;
         acc = vec4(u_iso_color.rgb * cover + acc.rgb * (1.0 - cover), cover + acc.a * (1.0 - cover));
     }
+#endif
     o_color = clamp(acc, 0.0, 1.0);
 }

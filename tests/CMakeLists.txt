@@ -5,6 +5,7 @@
 #   http/    black-box tests of the real daemon on a free port (python3 stdlib unittest)
 #   web/     the editor in real Chromium through playwright-core (node:test)
 #   deploy/  checks of the deployment files
+#   fuzz/    libFuzzer harnesses of every parser of outside input (PS_FUZZ_SECONDS each)
 pkg_check_modules(CMOCKA REQUIRED IMPORTED_TARGET cmocka)
 
 set(PS_TEST_ENV
@@ -50,3 +51,6 @@ foreach(src ${web_tests})
   add_test(NAME web/${name} COMMAND ${NODE} --test ${src})
   set_tests_properties(web/${name} PROPERTIES ENVIRONMENT "${PS_TEST_ENV}" TIMEOUT 900 LABELS web)
 endforeach()
+
+# fuzz/: libFuzzer harnesses (clang), built in their own tree and run for a bounded time
+include(${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz.cmake)

@@ -1,0 +1,70 @@
+/* http_parse.h — the HTTP layer's parsers of client bytes, as pure functions.
+ *
+ * These are the pieces of server/http.c and server/api.c that read what a client chose:
+ * a route pattern against the decoded path, Content-Length, the bearer token, a
+ * base64url style (GET /v1/render?style=), Content-Type and Accept, If-None-Match, the
+ * type of a mesh upload and its sniffing, static file paths. Each takes strings and
+ * returns a result without touching a request, so that the fuzz harnesses
+ * (tests/fuzz/fuzz_http.c) call exactly the code the daemon runs.
+ *
+ * Internal: only server/http.c, server/api.c and tests/fuzz/ include it. Does: parse.
+ * Does NOT: reply, allocate (but api_base64url_decode), or read files.
+ */
+#ifndef PS_HTTP_PARSE_H
+#define PS_HTTP_PARSE_H
+
+#include <stdbool.h>
+#include <stddef.h>
+
+#include "http.h"
+
+#define HTTP_MAX_PARAMS 4
+
+/* The {name} values of a matched route: names point into the pattern (at the name,
+ * which ends with '}'), values into the path (start, len; never empty). */
+typedef struct http_match {
+    int n;
+    const char *names[HTTP_MAX_PARAMS];
+    const char *start[HTTP_MAX_PARAMS];
+    size_t len[HTTP_MAX_PARAMS];
+} http_match;
+
+/* ---- server/http.c ---- */
+
+/* true when path matches rt's pattern; fills m (may be NULL). A `rest` route never
+ * matches under /v1/. */
+bool http_route_match(const http_route *rt, const char *path, http_match *m);
+/* A Content-Length value, by strtoull's rules (leading blanks and a sign are taken,
+ * then decimal digits to the end); false when it is not a number or overflows. */
+bool http_parse_length(const char *text, unsigned long long *n);
+/* Does the Authorization header value carry "Bearer <want>"? Compared in time that does
+ * not depend on where the two differ. want NULL or "": always true. */
+bool http_token_ok(const char *authorization, const char *want);
+
+/* ---- server/api.c ---- */
+
+/* base64url (RFC 4648 section 5), padding optional; '+', '/' and ' ' (a '+' that came
+ * through as a form space) accepted too. A malloc'd NUL-terminated buffer, or NULL when
+ * malformed (or out of memory). */
+char *api_base64url_decode(const char *in, size_t *out_len);
+/* Is ct (NULL: absent) a Content-Type a style document may come with? */
+bool api_json_content_type(const char *ct);
+/* The index in mimes[0..n-1] that the Accept value prefers (q-values honoured; the
+ * image and any-type wildcards match every entry; ties go to the lower index), or -1
+ * when it allows none. accept NULL or "": 0. */
+int api_accept_pick(const char *accept, const char *const *mimes, int n);
+/* true when the If-None-Match value lists etag, weakly, or is "*". inm may be NULL. */
+bool api_etag_matches(const char *inm, const char *etag);
+/* The mesh format a Content-Type names: 1 and fmt set ("obj", ...), 0 for a generic type
+ * (octet-stream, text/plain, form: sniff the bytes), -1 for a type we cannot import. */
+int api_upload_type(const char *ct, char *fmt, size_t n);
+/* Sniffs the format from the first got bytes of a file of size bytes (head need not be
+ * NUL-terminated); fmt "" when unsure (the importer then sniffs). */
+void api_sniff_mesh(const char *head, size_t got, long long size, char *fmt, size_t n);
+/* A path relative to the web folder: every segment a plain name (no "", ".", "..",
+ * hidden names, backslashes or control characters). */
+bool api_static_path_ok(const char *rel);
+/* The Content-Type served for a static file name. */
+const char *api_mime_for(const char *path);
+
+#endif
