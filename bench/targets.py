@@ -51,7 +51,7 @@ for who in ("primshade", "candidate"):
         continue
     warm = [x for x in (peer("bunny-256", "model-viewer", "warm"), peer("bunny-256", "blender", "warm")) if x]
     f3d = peer("bunny-256", "f3d", "process")
-    label = "current build" if who == "primshade" else "with bench/proposals/shade-specialize.diff"
+    label = "current build" if who == "primshade" else "with the specialised shader (now applied)"
     if warm:
         b = min(warm)
         out.append("| 256² six-layer bunny over HTTP ≤ 1/10 of the best warm peer (%s) | %.1f ms per image against %.1f ms: peer / primshade = %.1f | %s |"
@@ -60,7 +60,7 @@ for who in ("primshade", "candidate"):
         out.append("| ... and ≤ 1/40 of f3d per image (%s) | %.1f ms against %.1f ms: f3d / primshade = %.1f | %s |"
                    % (label, mine, f3d, f3d / mine, met(f3d / mine >= 40)))
 
-for prefix, who in (("", "current build"), ("candidate-", "with bench/proposals/shade-specialize.diff")):
+for prefix, who in (("", "current build"), ("candidate-", "with the specialised shader (now applied)")):
     for name, label in (("six-512", "512², aa 1"), ("six-1600", "1600×1200, aa 1")):
         v = bench(prefix + name)
         if "ratio_frame" in v:
