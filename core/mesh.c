@@ -737,8 +737,9 @@ static ps_code mesh_check_ply_header(const char *head, size_t head_len, uint64_t
     }
     const char *nl = strchr(end, '\n');
     uint64_t body = nl ? total - (uint64_t)(nl + 1 - head) : 0;
-    const char *fmt = strstr(head, "format binary");
-    bool binary = fmt && fmt < end;
+    /* The format is the first "format" line's (assimp reads it from the second line). */
+    const char *fmt = strstr(head, "\nformat ");
+    bool binary = fmt && fmt < end && strncmp(fmt + 1, "format binary", 13) == 0;
     long double need = 0, count = 0, per = 0;
     unsigned long long nvert = 0, nface = 0;
     for (const char *line = head; line && line < end; line = strchr(line, '\n'), line = line ? line + 1 : NULL) {
@@ -749,8 +750,18 @@ static ps_code mesh_check_ply_header(const char *head, size_t head_len, uint64_t
             const char *name = q;
             while (*q && *q != ' ' && *q != '\t' && *q != '\n' && *q != '\r') q++;
             size_t name_len = (size_t)(q - name);
-            unsigned long long c;
-            if (!mesh_read_count(&q, &c)) return PS_OK; /* malformed: assimp says so */
+            /* The count is the largest number on the line: a well-formed line has one,
+             * after the name; on a malformed one assimp may take another (a numeric name,
+             * "element 4294967295", cost it 100 GB), and giving up on the header there let a
+             * garbled line hide a vertex count of 400 million after it (both found by
+             * tests/fuzz/fuzz_mesh). */
+            unsigned long long c = 0;
+            for (const char *d = line + 8; *d && *d != '\n'; d++) {
+                unsigned long long v;
+                if (!isdigit((unsigned char)*d) || (d > line && isdigit((unsigned char)d[-1]))) continue;
+                const char *at = d;
+                if (mesh_read_count(&at, &v) && v > c) c = v;
+            }
             if (c > UINT32_MAX)
                 return ps_error_set(err, PS_ERR_MESH, NULL, "PLY header declares %llu \"%.*s\" elements", c,
                                     (int)(name_len < 40 ? name_len : 40), name);

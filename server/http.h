@@ -2,7 +2,7 @@
  * bodies with caps, suspend/resume, CORS, the bearer token, the access log, and the one
  * place that writes error bodies and maps the core's error codes to statuses.
  *
- * Threads: libmicrohttpd's internal epoll threads (a pool of http_threads) run the
+ * Threads: libmicrohttpd's internal poll() threads (a pool of http_threads) run the
  * handlers. A handler answers at once (http_reply*), or calls http_suspend and hands the
  * request to another thread, which answers later with http_reply*: the connection is
  * suspended meanwhile (it holds no HTTP thread) and resumed by the reply. After handing

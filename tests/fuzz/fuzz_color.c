@@ -22,7 +22,7 @@ static int hexval(char c)
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     char *text = fuzz_cstr(data, size);
-    size_t n = strlen(text);  /* stops at an embedded NUL, as a C caller would */
+    size_t n = strlen(text); /* stops at an embedded NUL, as a C caller would */
     bool want = text[0] == '#' && (n == 7 || n == 9);
     for (size_t i = 1; want && i < n; i++) want = isxdigit((unsigned char)text[i]) != 0;
 
@@ -31,8 +31,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     FUZZ_CHECK(got == want, "style_parse_color(\"%s\") gave %d", text, got);
     if (got) {
         for (int k = 0; k < 4; k++) {
-            double expect = (size_t)(1 + 2 * k) < n ? (hexval(text[1 + 2 * k]) * 16 + hexval(text[2 + 2 * k])) / 255.0
-                                                    : 1.0;
+            double expect =
+                (size_t)(1 + 2 * k) < n ? (hexval(text[1 + 2 * k]) * 16 + hexval(text[2 + 2 * k])) / 255.0 : 1.0;
             FUZZ_CHECK(fabs(rgba[k] - expect) < 1e-6, "\"%s\" channel %d: %g, expected %g", text, k, (double)rgba[k],
                        expect);
         }
@@ -47,8 +47,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     size_t o = (size_t)sprintf(doc, "{\"lights\":[],\"layers\":[],\"background\":\"");
     for (size_t i = 0; i < n; i++) {
         unsigned char c = (unsigned char)text[i];
-        if (c < 0x20 || c == '"' || c == '\\' || c >= 0x80) o += (size_t)sprintf(doc + o, "\\u%04x", c);
-        else doc[o++] = (char)c;
+        if (c < 0x20 || c == '"' || c == '\\' || c >= 0x80)
+            o += (size_t)sprintf(doc + o, "\\u%04x", c);
+        else
+            doc[o++] = (char)c;
     }
     o += (size_t)sprintf(doc + o, "\"}");
     static style s;

@@ -34,9 +34,18 @@ style_limits fuzz_daemon_limits(void)
 {
     config c;
     config_defaults(&c);
-    return (style_limits){.max_pixels = c.max_pixels, .max_layers = (int)c.max_layers,
-                          .max_lights = (int)c.max_lights, .max_stops = (int)c.max_stops,
+    return (style_limits){.max_pixels = c.max_pixels,
+                          .max_layers = (int)c.max_layers,
+                          .max_lights = (int)c.max_lights,
+                          .max_stops = (int)c.max_stops,
                           .max_depth = (int)c.max_depth};
+}
+
+mesh_limits fuzz_daemon_mesh_limits(void)
+{
+    config c;
+    config_defaults(&c);
+    return (mesh_limits){.max_vertices = (uint32_t)c.max_vertices, .max_triangles = (uint32_t)c.max_triangles};
 }
 
 /* Strict UTF-8 (no overlongs, no surrogates, at most U+10FFFF): what jansson accepts. */
@@ -67,12 +76,14 @@ static bool utf8_ok(const char *s)
     return true;
 }
 
-static bool in01(double x) { return isfinite(x) && x >= 0.0 && x <= 1.0; }
+static bool in01(double x)
+{
+    return isfinite(x) && x >= 0.0 && x <= 1.0;
+}
 
 static void check_rgba(const float rgba[4], const char *what, int i)
 {
-    for (int k = 0; k < 4; k++)
-        FUZZ_CHECK(in01(rgba[k]), "%s %d: channel %d is %g", what, i, k, (double)rgba[k]);
+    for (int k = 0; k < 4; k++) FUZZ_CHECK(in01(rgba[k]), "%s %d: channel %d is %g", what, i, k, (double)rgba[k]);
 }
 
 /* The ramp the shader samples, as the CPU reference samples it. */
@@ -104,8 +115,8 @@ static void check_vary(const style_vary *v, float lo, float hi, const char *what
     for (size_t i = 0; i < sizeof ts / sizeof ts[0] + (size_t)v->nkeys; i++) {
         double t = i < sizeof ts / sizeof ts[0] ? ts[i] : v->keys[i - sizeof ts / sizeof ts[0]][0];
         float x = style_keys_eval(v, t);
-        FUZZ_CHECK(isfinite(x) && x >= lo && x <= hi, "%s of layer %d at time %g: %g outside [%g, %g]", what, layer,
-                   t, (double)x, (double)lo, (double)hi);
+        FUZZ_CHECK(isfinite(x) && x >= lo && x <= hi, "%s of layer %d at time %g: %g outside [%g, %g]", what, layer, t,
+                   (double)x, (double)lo, (double)hi);
     }
 }
 
@@ -124,8 +135,8 @@ static void check_valid(const style *s, const style_limits *given)
 {
     style_limits eff = effective(given);
     const style_limits *lim = &eff;
-    FUZZ_CHECK(s->width >= 1 && s->width <= STYLE_MAX_DIM && s->height >= 1 && s->height <= STYLE_MAX_DIM,
-               "size %dx%d", s->width, s->height);
+    FUZZ_CHECK(s->width >= 1 && s->width <= STYLE_MAX_DIM && s->height >= 1 && s->height <= STYLE_MAX_DIM, "size %dx%d",
+               s->width, s->height);
     FUZZ_CHECK((long)s->width * s->height <= lim->max_pixels, "%dx%d over %ld pixels", s->width, s->height,
                lim->max_pixels);
     FUZZ_CHECK(s->antialias == 1 || s->antialias == 2 || s->antialias == 4, "antialias %d", s->antialias);
@@ -135,7 +146,8 @@ static void check_valid(const style *s, const style_limits *given)
     check_rgba(s->background, "background", 0);
     for (int i = 0; i < s->nlights; i++)
         for (int k = 0; k < 3; k++)
-            FUZZ_CHECK(isfinite(s->lights[i].vec[k]), "light %d: component %d is %g", i, k, (double)s->lights[i].vec[k]);
+            FUZZ_CHECK(isfinite(s->lights[i].vec[k]), "light %d: component %d is %g", i, k,
+                       (double)s->lights[i].vec[k]);
     for (int i = 0; i < s->nlayers; i++) {
         const style_layer *l = &s->layers[i];
         FUZZ_CHECK(l->light >= 0 && l->light < s->nlights, "layer %d: light %d of %d", i, l->light, s->nlights);
@@ -167,7 +179,7 @@ static void check_valid(const style *s, const style_limits *given)
 
 ps_code fuzz_style_check(const char *json, size_t len, const style_limits *limits)
 {
-    static style s, again;  /* large: kept off the stack */
+    static style s, again; /* large: kept off the stack */
     ps_error err = {0};
     ps_code rc = style_parse(json, len, limits, &s, &err);
     if (rc != PS_OK) {
@@ -176,7 +188,8 @@ ps_code fuzz_style_check(const char *json, size_t len, const style_limits *limit
         FUZZ_CHECK(err.message[0], "an error without a message");
         FUZZ_CHECK(utf8_ok(err.message), "message is not UTF-8: %s", err.message);
         FUZZ_CHECK(utf8_ok(err.path), "path is not UTF-8: %s", err.path);
-        if (rc == PS_ERR_SYNTAX) FUZZ_CHECK(err.line >= 1 && err.column >= 1, "syntax error at %d:%d", err.line, err.column);
+        if (rc == PS_ERR_SYNTAX)
+            FUZZ_CHECK(err.line >= 1 && err.column >= 1, "syntax error at %d:%d", err.line, err.column);
         return rc;
     }
     check_valid(&s, limits);

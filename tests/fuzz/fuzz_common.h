@@ -11,11 +11,12 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "mesh.h"
 #include "style.h"
 
-#define FUZZ_CHECK(cond, ...)                                                                       \
-    do {                                                                                            \
-        if (!(cond)) fuzz_fail(__FILE__, __LINE__, #cond, __VA_ARGS__);                             \
+#define FUZZ_CHECK(cond, ...)                                                                                          \
+    do {                                                                                                               \
+        if (!(cond)) fuzz_fail(__FILE__, __LINE__, #cond, __VA_ARGS__);                                                \
     } while (0)
 
 void fuzz_fail(const char *file, int line, const char *cond, const char *fmt, ...)
@@ -26,6 +27,7 @@ char *fuzz_cstr(const uint8_t *data, size_t size);
 
 /* The limits `primshade serve` applies with its default settings (server/config.h). */
 style_limits fuzz_daemon_limits(void);
+mesh_limits fuzz_daemon_mesh_limits(void);
 
 /* Parses json (len bytes, not NUL-terminated) under limits and checks every property the
  * rest of the program relies on: a failure is one of the documented codes with a UTF-8

@@ -57,7 +57,8 @@ static void check_route(const char *path)
             if (*p == '{') {
                 FUZZ_CHECK(k < m.n, "route %s: fewer values than names", rt->pattern);
                 FUZZ_CHECK(m.len[k] > 0, "route %s: an empty value", rt->pattern);
-                FUZZ_CHECK(strncmp(m.names[k], p + 1, strcspn(p + 1, "}")) == 0, "route %s: name mismatch", rt->pattern);
+                FUZZ_CHECK(strncmp(m.names[k], p + 1, strcspn(p + 1, "}")) == 0, "route %s: name mismatch",
+                           rt->pattern);
                 bool rest = rt->rest && strchr(p, '}')[1] == '\0';
                 FUZZ_CHECK(rest || !memchr(m.start[k], '/', m.len[k]), "route %s: '/' in a segment value", rt->pattern);
                 FUZZ_CHECK(o + m.len[k] < sizeof rebuilt, "path too long%s", "");
@@ -83,8 +84,7 @@ static void check_base64(const char *text, const uint8_t *raw, size_t rawlen)
     size_t n = strlen(text);
     while (n && text[n - 1] == '=') n--;
     bool alphabet = true;
-    for (size_t i = 0; i < n; i++)
-        alphabet = alphabet && (isalnum((unsigned char)text[i]) || strchr("-_+/ ", text[i]));
+    for (size_t i = 0; i < n; i++) alphabet = alphabet && (isalnum((unsigned char)text[i]) || strchr("-_+/ ", text[i]));
     bool want = alphabet && n % 4 != 1;
     size_t len = 0;
     char *out = api_base64url_decode(text, &len);
@@ -93,7 +93,7 @@ static void check_base64(const char *text, const uint8_t *raw, size_t rawlen)
         FUZZ_CHECK(len == n * 6 / 8, "base64url of %zu characters gave %zu bytes", n, len);
         FUZZ_CHECK(out[len] == '\0', "decoded text not terminated%s", "");
         style_limits lim = fuzz_daemon_limits();
-        fuzz_style_check(out, len, &lim);  /* what GET /v1/render does with it */
+        fuzz_style_check(out, len, &lim); /* what GET /v1/render does with it */
         free(out);
     }
     /* The other way: the input bytes, encoded (unpadded), decode to themselves. */
@@ -108,8 +108,8 @@ static void check_base64(const char *text, const uint8_t *raw, size_t rawlen)
     }
     enc[e] = '\0';
     char *dec = api_base64url_decode(enc, &len);
-    FUZZ_CHECK(dec && len == rawlen && (rawlen == 0 || !memcmp(dec, raw, rawlen)), "encode/decode round trip of %zu bytes",
-               rawlen);
+    FUZZ_CHECK(dec && len == rawlen && (rawlen == 0 || !memcmp(dec, raw, rawlen)),
+               "encode/decode round trip of %zu bytes", rawlen);
     free(dec);
     free(enc);
 }
@@ -221,9 +221,14 @@ static char base_dir[PATH_MAX];
 
 static void remove_folders(void)
 {
-    static const char *const files[] = {"lib/sub/b.obj", "lib/sub", "lib/a.obj", "lib/out.obj",
+    static const char *const files[] = {"lib/sub/b.obj",
+                                        "lib/sub",
+                                        "lib/a.obj",
+                                        "lib/out.obj",
                                         "store/9f86d081884c7d659a2feaa0c55ad015a3bf4f1b2b0b822cd15d6c15b0f00a08.obj",
-                                        "lib", "store", ""};
+                                        "lib",
+                                        "store",
+                                        ""};
     char path[PATH_MAX + 128];
     for (size_t i = 0; i < sizeof files / sizeof files[0]; i++) {
         snprintf(path, sizeof path, "%s/%s", base_dir, files[i]);
@@ -251,7 +256,8 @@ static void make_folders(void)
     if (f) fclose(f);
     snprintf(path, sizeof path, "%s/out.obj", lib_dir);
     if (symlink("/etc/passwd", path)) abort();
-    snprintf(path, sizeof path, "%s/%s.obj", store_dir, "9f86d081884c7d659a2feaa0c55ad015a3bf4f1b2b0b822cd15d6c15b0f00a08");
+    snprintf(path, sizeof path, "%s/%s.obj", store_dir,
+             "9f86d081884c7d659a2feaa0c55ad015a3bf4f1b2b0b822cd15d6c15b0f00a08");
     f = fopen(path, "w");
     if (f) fclose(f);
     atexit(remove_folders);
@@ -283,8 +289,10 @@ static void check_meshref(const char *ref)
                "\"%.80s\" resolved to %s, outside %s", ref, loc.path, dir);
     struct stat st;
     FUZZ_CHECK(lstat(loc.path, &st) == 0 && S_ISREG(st.st_mode), "\"%.80s\" resolved to %s, not a file", ref, loc.path);
-    if (loc.kind == MESHREF_STORE) FUZZ_CHECK(store_id_ok(ref), "\"%.80s\" taken as a store id", ref);
-    else FUZZ_CHECK(meshref_name_ok(ref), "\"%.80s\" taken as a library name", ref);
+    if (loc.kind == MESHREF_STORE)
+        FUZZ_CHECK(store_id_ok(ref), "\"%.80s\" taken as a store id", ref);
+    else
+        FUZZ_CHECK(meshref_name_ok(ref), "\"%.80s\" taken as a library name", ref);
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
@@ -299,16 +307,36 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     size_t n = size - 1;
     char *text = fuzz_cstr(rest, n);
     switch (data[0] % 10) {
-    case 0: check_route(text); break;
-    case 1: check_base64(text, rest, n); break;
-    case 2: check_accept(text); break;
-    case 3: check_etag(text); break;
-    case 4: check_types(text); break;
-    case 5: check_sniff(rest, n); break;
-    case 6: check_static(text); break;
-    case 7: check_token(text); break;
-    case 8: check_length(text); break;
-    case 9: check_meshref(text); break;
+    case 0:
+        check_route(text);
+        break;
+    case 1:
+        check_base64(text, rest, n);
+        break;
+    case 2:
+        check_accept(text);
+        break;
+    case 3:
+        check_etag(text);
+        break;
+    case 4:
+        check_types(text);
+        break;
+    case 5:
+        check_sniff(rest, n);
+        break;
+    case 6:
+        check_static(text);
+        break;
+    case 7:
+        check_token(text);
+        break;
+    case 8:
+        check_length(text);
+        break;
+    case 9:
+        check_meshref(text);
+        break;
     }
     free(text);
     return 0;

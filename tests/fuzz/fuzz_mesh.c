@@ -36,7 +36,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         api_sniff_mesh((const char *)bytes, len, (long long)len, sniffed, sizeof sniffed);
         hint = sniffed[0] ? sniffed : NULL;
     }
-    mesh_limits limits = {.max_vertices = 2000000, .max_triangles = 2000000};  /* config.h defaults */
+    static mesh_limits limits;
+    if (!limits.max_vertices) limits = fuzz_daemon_mesh_limits();
     ps_error err = {0};
     /* A copy of exactly len bytes, so that ASan sees any read past the end. */
     uint8_t *copy = malloc(len ? len : 1);

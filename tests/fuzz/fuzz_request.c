@@ -106,7 +106,7 @@ static void h_stub(http_req *r)
     consume(r);
     const char *path = http_path(r);
     if (!strncmp(path, "/v1/render", 10)) {
-        http_suspend(r);  /* as h_render: the answer comes from another thread */
+        http_suspend(r); /* as h_render: the answer comes from another thread */
         pthread_t t;
         pthread_attr_t a;
         pthread_attr_init(&a);
@@ -114,7 +114,7 @@ static void h_stub(http_req *r)
         if (pthread_create(&t, &a, reply_later, r) != 0) reply_later(r);
         pthread_attr_destroy(&a);
     } else if (!strncmp(path, "/v1/meshes", 10) && !strcmp(http_method(r), "POST")) {
-        http_spool_claim(r);  /* the handler takes the file, as the store does */
+        http_spool_claim(r); /* the handler takes the file, as the store does */
         size_t len;
         const char *spool = http_spool(r, &len, NULL);
         if (spool) unlink(spool);
@@ -124,7 +124,10 @@ static void h_stub(http_req *r)
     }
 }
 
-static void remove_spool_dir(void) { rmdir(spool_dir); }
+static void remove_spool_dir(void)
+{
+    rmdir(spool_dir);
+}
 
 static void start_server(void)
 {
@@ -137,10 +140,21 @@ static void start_server(void)
         routes[i] = api_routes[i];
         routes[i].handler = h_stub;
     }
-    http_desc d = {.routes = routes, .nroutes = n, .listen = "127.0.0.1:0", .threads = 2, .max_connections = 64,
-                   .connection_timeout = 2, .request_timeout = 2, .max_header_bytes = 16 * 1024,
-                   .max_body_bytes = 64 * 1024, .max_spool_bytes = 64 * 1024, .spool_dir = spool_dir,
-                   .token = "s3cret", .cors_origin = "*", .access_log = false, .retry_after = 1};
+    http_desc d = {.routes = routes,
+                   .nroutes = n,
+                   .listen = "127.0.0.1:0",
+                   .threads = 2,
+                   .max_connections = 64,
+                   .connection_timeout = 2,
+                   .request_timeout = 2,
+                   .max_header_bytes = 16 * 1024,
+                   .max_body_bytes = 64 * 1024,
+                   .max_spool_bytes = 64 * 1024,
+                   .spool_dir = spool_dir,
+                   .token = "s3cret",
+                   .cors_origin = "*",
+                   .access_log = false,
+                   .retry_after = 1};
     ps_error err = {0};
     srv = http_start(&d, &err);
     if (!srv) {
@@ -163,8 +177,8 @@ static double now_s(void)
 /* Statuses http.c and the stub handler can send. */
 static bool status_ok(int st)
 {
-    static const int ok[] = {100, 200, 204, 400, 401, 404, 405, 408, 411, 413, 414, 415, 422,
-                             431, 500, 501, 503, 505, 507};
+    static const int ok[] = {100, 200, 204, 400, 401, 404, 405, 408, 411, 413,
+                             414, 415, 422, 431, 500, 501, 503, 505, 507};
     for (size_t i = 0; i < sizeof ok / sizeof ok[0]; i++)
         if (st == ok[i]) return true;
     return false;
@@ -241,9 +255,25 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         int st = atoi(resp + 9);
         FUZZ_CHECK(status_ok(st), "status %d:\n%.300s", st, resp);
     }
-    /* Every request completes: none is left suspended or counted forever. */
-    double deadline = now_s() + 10;
-    while (http_active(srv) > 0 && now_s() < deadline) usleep(200);
-    FUZZ_CHECK(http_active(srv) == 0, "%d requests never completed", http_active(srv));
+    /* Every request completes: none is left suspended or counted forever, so the count of
+     * active requests comes back to 0 (a request pipelined behind the first one may start
+     * after that: the next input's wait sees it through). A connection the server has not
+     * noticed is gone goes at its timeout (2 s) at the latest; past 10 s the harness waits
+     * a minute more to tell a slow machine from a stuck request. */
+    double t_wait = now_s();
+    bool idle = false;
+    while (!idle && now_s() < t_wait + 10) {
+        idle = http_active(srv) == 0;
+        if (!idle) usleep(200);
+    }
+    if (!idle) {
+        int stuck = http_active(srv);
+        while (!idle && now_s() < t_wait + 70) {
+            idle = http_active(srv) == 0;
+            if (!idle) usleep(1000);
+        }
+        FUZZ_CHECK(idle, "%d requests never completed (still %d after 70 s)", stuck, http_active(srv));
+        FUZZ_CHECK(false, "%d requests took %.1f s to complete, over 10 s", stuck, now_s() - t_wait);
+    }
     return 0;
 }

@@ -189,6 +189,31 @@ class Faults(unittest.TestCase):
             self.assertEqual(d.render(small_style(mesh=mid, width=32, height=32)).status, 200)
             self.assert_nothing_partial(d)
 
+    # ------------------------------------------------------------------ hostile meshes
+    def test_meshes_found_by_fuzzing(self):
+        """The PLY files that hung, exhausted or crashed the importer in tests/fuzz/ (their
+        first byte is the harness's format selector) are refused with a 422 naming the
+        problem, before assimp sees them; the daemon goes on."""
+        corpus = os.path.join(os.path.dirname(__file__), "..", "fuzz", "corpus", "mesh")
+        names = sorted(n for n in os.listdir(corpus) if n.startswith(("regress-ply-", "regress-assimp-ply-")))
+        self.assertGreaterEqual(len(names), 6)
+        with Daemon() as d:
+            for n in names:
+                with open(os.path.join(corpus, n), "rb") as f:
+                    body = f.read()[1:]
+                t0 = time.time()
+                r = d.post("/v1/meshes?format=ply", body, timeout=120)
+                self.assertEqual(r.status, 422, (n, r))
+                err = r.json()["error"]
+                self.assertEqual(err["code"], "bad_mesh", (n, err))
+                # refused by the header or face checks, not by the importer dying or timing out
+                self.assertRegex(err["message"], r"^(PLY header |cannot import mesh: face \d+ of mesh \d+ has no)",
+                                 (n, err))
+                self.assertLess(time.time() - t0, 20, "%s took the importer's time limit" % n)
+            self.assertEqual(uploads(d), [])
+            self.assert_nothing_partial(d)
+            self.assert_serving(d)
+
     # ------------------------------------------------------------------ no space
     def check_no_space(self, d, big):
         r = d.post("/v1/meshes", big, headers={"Content-Type": "model/obj"}, timeout=120)
@@ -255,10 +280,18 @@ class Faults(unittest.TestCase):
             self.assertEqual(d.metric("primshade_workers_ready"), 2)
             self.assertIn("primshade: worker 0: context opened", d.log())
             self.assertEqual(d.log().count("cannot open its context"), 3)
-            rendered = set()
-            for i in range(12):  # both serve
-                r = d.render(small_style(width=40, height=40, background="#30%02x30" % i))
-                self.assertEqual(r.status, 200)
+            # both serve: renders sent at once keep both workers busy
+            statuses = []
+
+            def render(i):
+                statuses.append(d.render(small_style(width=160, height=160, background="#30%02x30" % i)).status)
+
+            threads = [threading.Thread(target=render, args=(i,)) for i in range(8)]
+            for t in threads:
+                t.start()
+            for t in threads:
+                t.join(120)
+            self.assertEqual(statuses, [200] * 8)
             rendered = {w["id"] for w in d.get("/readyz").json()["workers"] if w["frames"] > 0}
             self.assertEqual(rendered, {0, 1})
 
