@@ -5,7 +5,9 @@
 #   http/    black-box tests of the real daemon on a free port (python3 stdlib unittest)
 #   web/     the editor in real Chromium through playwright-core (node:test)
 #   deploy/  checks of the deployment files
-#   fuzz/    libFuzzer harnesses of every parser of outside input (PS_FUZZ_SECONDS each)
+#   fuzz/    libFuzzer harnesses of every parser of outside input (PS_FUZZ_RUNS inputs each)
+#   leaks/   valgrind memcheck over the CLI and a daemon run (plain tree only)
+#   sanitizers/  in the ASan+UBSan tree: any sanitizer report from any process fails
 pkg_check_modules(CMOCKA REQUIRED IMPORTED_TARGET cmocka)
 
 set(PS_TEST_ENV
@@ -54,3 +56,9 @@ endforeach()
 
 # fuzz/: libFuzzer harnesses (clang), built in their own tree and run for a bounded time
 include(${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz.cmake)
+
+# leaks/: valgrind memcheck (plain tree only)
+include(${CMAKE_CURRENT_SOURCE_DIR}/leaks/leaks.cmake)
+
+# sanitizers/: last, so that it sees every test registered above (sanitizer tree only)
+include(${CMAKE_CURRENT_SOURCE_DIR}/sanitizers/sanitizers.cmake)
