@@ -30,19 +30,30 @@ const char *ps_shader_source(const char *name); /* generated: shaders/ embedded 
 #define RAMP_WIDTH 256
 #define RAMP_ROWS (2 * STYLE_MAX_LAYERS) /* two per layer: main and alternate/concave */
 #define LAYER_FLOATS 68                  /* 17 vec4 of the std140 Layer struct */
-#define MAX_SAMPLES (64L * 1024 * 1024) /* width*height*antialias^2 cap, see docs/RENDERING.md */
+#define MAX_SAMPLES (64L * 1024 * 1024)  /* width*height*antialias^2 cap, see docs/RENDERING.md */
 #define DEG2RAD (3.14159265358979323846 / 180.0)
-#define SHADE_VARIANTS 32                /* specialised shading programs kept per context */
+#define SHADE_VARIANTS 32 /* specialised shading programs kept per context */
 
 /* The shader's features (PS_F_* in shade.frag.glsl), in bit order. */
 static const char *const shade_feature_names[] = {
-    "MAPS", "PROFILE", "MASK", "ANISO", "POINT", "MU", "CONCAVE",
-    "CMAP", "ISO", "STEP", "SMOOTH", "GEOM", "ADD", "OVER",
+    "MAPS", "PROFILE", "MASK", "ANISO",  "POINT", "MU",  "CONCAVE",
+    "CMAP", "ISO",     "STEP", "SMOOTH", "GEOM",  "ADD", "OVER",
 };
 enum {
-    SF_MAPS = 1u << 0, SF_PROFILE = 1u << 1, SF_MASK = 1u << 2, SF_ANISO = 1u << 3, SF_POINT = 1u << 4,
-    SF_MU = 1u << 5, SF_CONCAVE = 1u << 6, SF_CMAP = 1u << 7, SF_ISO = 1u << 8, SF_STEP = 1u << 9,
-    SF_SMOOTH = 1u << 10, SF_GEOM = 1u << 11, SF_ADD = 1u << 12, SF_OVER = 1u << 13,
+    SF_MAPS = 1u << 0,
+    SF_PROFILE = 1u << 1,
+    SF_MASK = 1u << 2,
+    SF_ANISO = 1u << 3,
+    SF_POINT = 1u << 4,
+    SF_MU = 1u << 5,
+    SF_CONCAVE = 1u << 6,
+    SF_CMAP = 1u << 7,
+    SF_ISO = 1u << 8,
+    SF_STEP = 1u << 9,
+    SF_SMOOTH = 1u << 10,
+    SF_GEOM = 1u << 11,
+    SF_ADD = 1u << 12,
+    SF_OVER = 1u << 13,
     SF_ALL = (1u << 14) - 1,
 };
 
@@ -51,7 +62,7 @@ typedef struct shade_prog {
     unsigned features;
     GLuint prog;
     GLint nlayers, background, ortho, up, x, normal, tangent, position, kappa, ramps;
-    GLint uv, inv_view, depth, height, mask[STYLE_MAX_MASKS], iso, iso_count, iso_color, iso_width;
+    GLint uv, inv_view, depth, height, mask[STYLE_MAX_MASKS], iso, iso_count, iso_color, iso_width, straight;
     unsigned long long last_used;
 } shade_prog;
 
@@ -70,6 +81,7 @@ typedef struct target {
     GLuint fbo_c, tex_color;
     int ow, oh;
     GLuint fbo_out, rb_out;
+    GLuint fbo_direct; /* rb_out + rb_depth: antialias 1 draws the output itself */
 } target;
 
 struct render_ctx {
@@ -208,6 +220,7 @@ static ps_code shade_build(GladGLContext *gl, unsigned features, shade_prog *sp,
     SLOC(iso_count, "u_iso_count");
     SLOC(iso_color, "u_iso_color");
     SLOC(iso_width, "u_iso_width");
+    SLOC(straight, "u_straight");
 #undef SLOC
     GLuint block = gl->GetUniformBlockIndex(sp->prog, "Layers");
     if (block != GL_INVALID_INDEX) gl->UniformBlockBinding(sp->prog, block, 0);
@@ -315,10 +328,10 @@ static GLuint make_tex(GladGLContext *gl, GLenum ifmt, GLenum fmt, GLenum type, 
 
 static void free_target(GladGLContext *gl, target *t)
 {
-    GLuint fbos[] = {t->fbo_g, t->fbo_k, t->fbo_c, t->fbo_out};
+    GLuint fbos[] = {t->fbo_g, t->fbo_k, t->fbo_c, t->fbo_out, t->fbo_direct};
     GLuint texs[] = {t->tex_normal, t->tex_tangent, t->tex_position, t->tex_kappa, t->tex_color, t->tex_uv};
     GLuint rbs[] = {t->rb_depth, t->rb_out};
-    gl->DeleteFramebuffers(4, fbos);
+    gl->DeleteFramebuffers(5, fbos);
     gl->DeleteTextures(6, texs);
     gl->DeleteRenderbuffers(2, rbs);
     memset(t, 0, sizeof *t);
@@ -375,8 +388,15 @@ static ps_code ensure_target(render_ctx *r, int w, int h, int ow, int oh, ps_err
     gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo_out);
     gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, t->rb_out);
     GLenum st4 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
+    /* Attachments of different sizes: the framebuffer is their intersection, and a frame
+     * at antialias 1 is no larger than either. */
+    gl->GenFramebuffers(1, &t->fbo_direct);
+    gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo_direct);
+    gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, t->rb_out);
+    gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, t->rb_depth);
+    GLenum st5 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
     if (st1 != GL_FRAMEBUFFER_COMPLETE || st2 != GL_FRAMEBUFFER_COMPLETE || st3 != GL_FRAMEBUFFER_COMPLETE ||
-        st4 != GL_FRAMEBUFFER_COMPLETE || gl->GetError() != GL_NO_ERROR) {
+        st4 != GL_FRAMEBUFFER_COMPLETE || st5 != GL_FRAMEBUFFER_COMPLETE || gl->GetError() != GL_NO_ERROR) {
         free_target(gl, t);
         return ps_error_set(err, PS_ERR_GL, NULL, "cannot allocate %dx%d render targets (out of GL memory?)", nw, nh);
     }
@@ -502,7 +522,10 @@ void render_forget_mesh(render_ctx *r, const char *key)
         }
 }
 
-size_t render_mesh_cache_bytes(const render_ctx *r) { return r->mesh_bytes; }
+size_t render_mesh_cache_bytes(const render_ctx *r)
+{
+    return r->mesh_bytes;
+}
 
 /* ---- a frame ---- */
 
@@ -541,7 +564,10 @@ static void resolve_frame_constants(style *s, const camera *cam, const float cen
 }
 
 /* A per-pixel map code for the shader: 1 + by + (ease << 4) + (mask << 8); 0 for none. */
-static int map_code(const style_map *m) { return 1 + (int)m->by + ((int)m->ease << 4) + (m->mask << 8); }
+static int map_code(const style_map *m)
+{
+    return 1 + (int)m->by + ((int)m->ease << 4) + (m->mask << 8);
+}
 
 /* Angles go to the shader in radians. */
 static int param_is_angle(int p)
@@ -618,8 +644,10 @@ static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *
         memcpy(w, lt->vec, sizeof w);
         if (lt->space == STYLE_SPACE_WORLD) {
             illuminate(&s->illumination, lt->vec, w);
-            if (lt->type == STYLE_LIGHT_POINT) camera_transform_point(cam->view, w, v);
-            else camera_transform_dir(cam->view, w, v);
+            if (lt->type == STYLE_LIGHT_POINT)
+                camera_transform_point(cam->view, w, v);
+            else
+                camera_transform_dir(cam->view, w, v);
         } else {
             memcpy(v, w, sizeof v);
         }
@@ -731,6 +759,22 @@ static void bind_tex(GladGLContext *gl, int unit, GLenum target_, GLuint tex, GL
 }
 
 /* The frame itself, on a working copy s that it may change (frame constants). */
+/* GL's rows run bottom to top; the image's top to bottom. */
+static void flip_rows(uint8_t *px, int w, int h)
+{
+    size_t row = (size_t)w * 4;
+    uint8_t tmp[4096];
+    for (int y = 0; y < h / 2; y++) {
+        uint8_t *a = px + (size_t)y * row, *b = px + (size_t)(h - 1 - y) * row;
+        for (size_t o = 0; o < row; o += sizeof tmp) {
+            size_t n = row - o < sizeof tmp ? row - o : sizeof tmp;
+            memcpy(tmp, a + o, n);
+            memcpy(a + o, b + o, n);
+            memcpy(b + o, tmp, n);
+        }
+    }
+}
+
 static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_key, const render_options *opts,
                      uint8_t **out, render_timing *timing, ps_error *err)
 {
@@ -741,12 +785,12 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
     int aa = s->antialias > 0 ? s->antialias : 1;
     /* Fit the supersampled frame into the GL size limit and the sample budget by lowering
      * the antialias factor (documented in docs/RENDERING.md). */
-    while (aa > 1 && ((long)ow * aa > r->max_size || (long)oh * aa > r->max_size ||
-                      (long)ow * oh * aa * aa > MAX_SAMPLES))
+    while (aa > 1 &&
+           ((long)ow * aa > r->max_size || (long)oh * aa > r->max_size || (long)ow * oh * aa * aa > MAX_SAMPLES))
         aa /= 2;
     if (ow > r->max_size || oh > r->max_size || (long)ow * oh > MAX_SAMPLES)
-        return ps_error_set(err, PS_ERR_TOO_LARGE, "width", "%dx%d exceeds this GL device's limit (%d per side)",
-                            ow, oh, r->max_size);
+        return ps_error_set(err, PS_ERR_TOO_LARGE, "width", "%dx%d exceeds this GL device's limit (%d per side)", ow,
+                            oh, r->max_size);
     int w = ow * aa, h = oh * aa;
     if (ensure_target(r, w, h, ow, oh, err) != PS_OK) return err ? err->code : PS_ERR_GL;
 
@@ -781,10 +825,18 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
     gl->DepthRange(0.0, 1.0);
     gl->Disable(GL_CULL_FACE);
     double t1 = now_ms();
+    /* Without supersampling the resolve pass would only un-premultiply and flip: the last
+     * pass writes straight alpha into the 8-bit output itself (fbo_direct), the clear is
+     * the straight background (as the resolve pass makes it: transparent black when its
+     * alpha is 0), and the rows are flipped on the CPU after the readback. */
+    const int direct = aa == 1;
+    const GLuint fbo_last = direct ? r->t.fbo_direct : r->t.fbo_c;
+    float clear[4];
+    for (int k = 0; k < 3; k++) clear[k] = s->background[k] * (direct && s->background[3] > 0 ? 1 : s->background[3]);
+    clear[3] = s->background[3];
     if (floor_only) {
-        gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_c);
-        gl->ClearColor(s->background[0] * s->background[3], s->background[1] * s->background[3],
-                       s->background[2] * s->background[3], s->background[3]);
+        gl->BindFramebuffer(GL_FRAMEBUFFER, fbo_last);
+        gl->ClearColor(clear[0], clear[1], clear[2], clear[3]);
         gl->Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
         gl->UseProgram(r->prog_flat);
         gl->UniformMatrix4fv(r->loc.f_view, 1, GL_FALSE, cam.view);
@@ -856,11 +908,11 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         gl->BindBuffer(GL_UNIFORM_BUFFER, r->ubo_layers);
         if (nl) gl->BufferSubData(GL_UNIFORM_BUFFER, 0, (GLsizeiptr)nl * LAYER_FLOATS * 4, block);
         gl->BindBufferBase(GL_UNIFORM_BUFFER, 0, r->ubo_layers);
-        gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_c);
-        gl->ClearColor(s->background[0] * s->background[3], s->background[1] * s->background[3],
-                       s->background[2] * s->background[3], s->background[3]);
+        gl->BindFramebuffer(GL_FRAMEBUFFER, fbo_last);
+        gl->ClearColor(clear[0], clear[1], clear[2], clear[3]);
         gl->Clear(GL_COLOR_BUFFER_BIT);
         gl->UseProgram(sp->prog);
+        gl->Uniform1i(sp->straight, direct);
         gl->Uniform1i(sp->nlayers, nl);
         gl->Uniform4fv(sp->background, 1, s->background);
         gl->Uniform1i(sp->ortho, cd.orthographic);
@@ -905,13 +957,17 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
     gl->DepthRange(0.0, 1.0);
     gl->DepthFunc(GL_LESS);
     gl->BindVertexArray(r->empty_vao);
-    gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_out);
-    gl->Viewport(0, 0, ow, oh);
-    gl->UseProgram(r->prog_resolve);
-    bind_tex(gl, 0, GL_TEXTURE_2D, r->t.tex_color, r->loc.r_color);
-    gl->Uniform1i(r->loc.r_aa, aa);
-    gl->Uniform1i(r->loc.r_height, oh);
-    gl->DrawArrays(GL_TRIANGLES, 0, 3);
+    if (!direct) {
+        gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_out);
+        gl->Viewport(0, 0, ow, oh);
+        gl->UseProgram(r->prog_resolve);
+        bind_tex(gl, 0, GL_TEXTURE_2D, r->t.tex_color, r->loc.r_color);
+        gl->Uniform1i(r->loc.r_aa, aa);
+        gl->Uniform1i(r->loc.r_height, oh);
+        gl->DrawArrays(GL_TRIANGLES, 0, 3);
+    } else {
+        gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_direct);
+    }
     uint8_t *px = malloc((size_t)ow * (size_t)oh * 4);
     if (!px) {
         if (g == &tmp) free_gpu_mesh(gl, &tmp);
@@ -919,6 +975,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
     }
     gl->PixelStorei(GL_PACK_ALIGNMENT, 1);
     gl->ReadPixels(0, 0, ow, oh, GL_RGBA, GL_UNSIGNED_BYTE, px);
+    if (direct) flip_rows(px, ow, oh);
     tm.readback_ms = now_ms() - t4;
     gl->BindVertexArray(0);
     if (g == &tmp) free_gpu_mesh(gl, &tmp);
@@ -932,8 +989,8 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
     return PS_OK;
 }
 
-ps_code render_frame(render_ctx *r, const style *s_in, const mesh *m, const char *mesh_key,
-                     const render_options *opts, uint8_t **out, render_timing *timing, ps_error *err)
+ps_code render_frame(render_ctx *r, const style *s_in, const mesh *m, const char *mesh_key, const render_options *opts,
+                     uint8_t **out, render_timing *timing, ps_error *err)
 {
     /* A working copy: keyframes at s->time and facing mappings become constants. The
      * style is large (variations), so it lives on the heap, not the caller's stack. */

@@ -100,7 +100,8 @@ uniform int u_iso_count;
 uniform vec4 u_iso_color;        // straight alpha
 uniform float u_iso_width;       // in samples
 
-out vec4 o_color;                // premultiplied
+uniform bool u_straight;          // write straight alpha (antialias 1: no resolve pass)
+out vec4 o_color;                // premultiplied, or straight with u_straight
 
 vec3 blend_fn(int mode, vec3 cb, vec3 cs)
 {
@@ -157,12 +158,22 @@ void profile(float f, float c, out float beta, out float gamma, out bool step_)
     gamma = f > PI - 1e-6 ? 0.5 : (a * a + b * b) / (sf * sf);
 }
 
+// The sample's colour as the target wants it: premultiplied for the resolve pass, or
+// straight alpha, as the resolve pass would make it (resolve.frag.glsl), when the frame is
+// not supersampled and this pass writes the 8-bit output itself.
+vec4 finish(vec4 premul)
+{
+    vec4 p = clamp(premul, 0.0, 1.0);
+    if (!u_straight) return p;
+    return p.a > 0.0 ? vec4(clamp(p.rgb / p.a, 0.0, 1.0), p.a) : vec4(0.0);
+}
+
 void main()
 {
     ivec2 c = ivec2(gl_FragCoord.xy);
     vec4 bg = vec4(u_background.rgb * u_background.a, u_background.a);
     vec4 pos = texelFetch(u_position, c, 0);
-    if (pos.w < 0.5) { o_color = bg; return; }
+    if (pos.w < 0.5) { o_color = finish(bg); return; }
     vec3 n = normalize(texelFetch(u_normal, c, 0).xyz);
     vec4 tm = texelFetch(u_tangent, c, 0);
     vec2 uv = texelFetch(u_uv, c, 0).xy;
@@ -297,5 +308,5 @@ void main()
         acc = vec4(u_iso_color.rgb * cover + acc.rgb * (1.0 - cover), cover + acc.a * (1.0 - cover));
     }
 #endif
-    o_color = clamp(acc, 0.0, 1.0);
+    o_color = finish(acc);
 }

@@ -1,0 +1,176 @@
+/* test_output.c — the frame's output on both backends (EGL and OSMesa): the two ways a
+ * frame reaches its 8-bit straight-alpha rows agree. Supersampled frames go through the
+ * resolve pass (box filter, un-premultiply, flip); frames at antialias 1 skip it, the
+ * shading pass writes straight alpha itself and the rows are flipped on the CPU
+ * (core/render.c, docs/PERFORMANCE.md). Checked: the background, opaque, translucent and
+ * fully transparent, comes out exactly as the style gives it; the image is the right way
+ * up (the aa 1 image matches the aa 2 one, and not its mirror); the floor frame too. */
+#include "testutil.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "gl_backend.h"
+#include "render.h"
+#include "style.h"
+
+typedef struct fixture {
+    gl_context *ctx;
+    render_ctx *rc;
+} fixture;
+
+static int open_egl(void **state)
+{
+    fixture *f = calloc(1, sizeof *f);
+    tu_open_renderer(GL_BACKEND_EGL, &f->ctx, &f->rc);
+    *state = f;
+    return 0;
+}
+
+static int open_osmesa(void **state)
+{
+    fixture *f = calloc(1, sizeof *f);
+    tu_open_renderer(GL_BACKEND_OSMESA, &f->ctx, &f->rc);
+    *state = f;
+    return 0;
+}
+
+static int close_fixture(void **state)
+{
+    fixture *f = *state;
+    tu_close_renderer(f->ctx, f->rc);
+    free(f);
+    return 0;
+}
+
+#define W 96
+#define H 96
+
+/* The blob lit from the upper left with a ramp from dark to light: not symmetric top to
+ * bottom, so a flipped image differs from the right one. */
+static uint8_t *render(fixture *f, const char *background, int aa, int floor_only)
+{
+    char json[1024];
+    snprintf(json, sizeof json,
+             "{\"mesh\": \"builtin:blob\", \"width\": %d, \"height\": %d, \"antialias\": %d,"
+             " \"background\": \"%s\", \"lights\": [{\"direction\": [-0.6, 0.7, 0.4]}],"
+             " \"layers\": [{\"extent\": 180, \"color\": \"#000000\"}, {\"extent\": 0, \"falloff\": 170, \"cutoff\": "
+             "180, \"ramp\": [{\"at\": 0, \"color\": \"#f0e0c0\"}, {\"at\": 1, \"color\": \"#101010\"}]}]}",
+             W, H, aa, background);
+    style *s = malloc(sizeof *s);
+    ps_error err = {0};
+    if (style_parse(json, strlen(json), NULL, s, &err) != PS_OK) fail_msg("%s: %s: %s", json, err.path, err.message);
+    mesh *m = mesh_builtin("blob", 0, &err);
+    if (!m) fail_msg("mesh: %s", err.message);
+    render_options opts = {.floor = floor_only};
+    uint8_t *px = NULL;
+    if (render_frame(f->rc, s, m, "builtin:blob", &opts, &px, NULL, &err) != PS_OK) fail_msg("render: %s", err.message);
+    mesh_free(m);
+    free(s);
+    return px;
+}
+
+static const uint8_t *at(const uint8_t *px, int x, int y)
+{
+    return px + 4 * ((size_t)y * W + (size_t)x);
+}
+
+static void expect_pixel(const uint8_t *px, int x, int y, const int want[4], int tol, const char *what)
+{
+    const uint8_t *p = at(px, x, y);
+    for (int k = 0; k < 4; k++)
+        if (abs(p[k] - want[k]) > tol)
+            fail_msg("%s: pixel (%d,%d) is %d,%d,%d,%d, expected %d,%d,%d,%d (within %d)", what, x, y, p[0], p[1], p[2],
+                     p[3], want[0], want[1], want[2], want[3], tol);
+}
+
+/* Mean absolute difference over the pixels both images cover fully (alpha 255), against
+ * b as given and b upside down; and how many pixels that was. */
+static void compare(const uint8_t *a, const uint8_t *b, double *same, double *mirrored, int *n)
+{
+    double d0 = 0, d1 = 0;
+    int count = 0;
+    for (int y = 0; y < H; y++)
+        for (int x = 0; x < W; x++) {
+            const uint8_t *p = at(a, x, y), *q = at(b, x, y), *r = at(b, x, H - 1 - y);
+            if (p[3] != 255 || q[3] != 255 || r[3] != 255) continue;
+            for (int k = 0; k < 3; k++) d0 += abs(p[k] - q[k]), d1 += abs(p[k] - r[k]);
+            count++;
+        }
+    *n = count;
+    *same = count ? d0 / (3.0 * count) : 0;
+    *mirrored = count ? d1 / (3.0 * count) : 0;
+}
+
+static void test_background_exact(void **state)
+{
+    fixture *f = *state;
+    struct {
+        const char *hex;
+        int want[4];
+    } cases[] = {
+        {"#336699", {0x33, 0x66, 0x99, 0xff}},
+        {"#33669980", {0x33, 0x66, 0x99, 0x80}},
+        {"#ff000000", {0, 0, 0, 0}}, /* fully transparent: transparent black, as the resolve makes it */
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++)
+        for (int floor_only = 0; floor_only < 2; floor_only++) {
+            char what[96];
+            uint8_t *a1 = render(f, cases[i].hex, 1, floor_only);
+            uint8_t *a2 = render(f, cases[i].hex, 2, floor_only);
+            snprintf(what, sizeof what, "%s%s, antialias 1", cases[i].hex, floor_only ? " (floor)" : "");
+            /* the corners are background in both */
+            expect_pixel(a1, 0, 0, cases[i].want, 0, what);
+            expect_pixel(a1, W - 1, H - 1, cases[i].want, 0, what);
+            snprintf(what, sizeof what, "%s%s, antialias 2", cases[i].hex, floor_only ? " (floor)" : "");
+            /* through half floats and the resolve's division: within one step */
+            expect_pixel(a2, 0, 0, cases[i].want, 1, what);
+            expect_pixel(a2, W - 1, 0, cases[i].want, 1, what);
+            free(a1);
+            free(a2);
+        }
+}
+
+static void test_same_image_either_way(void **state)
+{
+    fixture *f = *state;
+    uint8_t *a1 = render(f, "#00000000", 1, 0), *a2 = render(f, "#00000000", 2, 0);
+    double same, mirrored;
+    int n;
+    compare(a1, a2, &same, &mirrored, &n);
+    print_message("antialias 1 vs 2 over %d interior pixels: mean |diff| %.2f, against the mirror %.2f\n", n, same,
+                  mirrored);
+    assert_true(n > W * H / 5);             /* the blob fills a good part of the frame */
+    assert_true(same < 4.0);                /* sampling differs (one sample against four) */
+    assert_true(mirrored > 4 * same + 8.0); /* and the mirror is far off: the rows run top down */
+    free(a1);
+    free(a2);
+
+    /* the floor's silhouette: the same coverage either way, the right way up */
+    a1 = render(f, "#000000", 1, 1), a2 = render(f, "#000000", 2, 1);
+    int diff = 0, diff_mirror = 0, covered = 0;
+    for (int y = 0; y < H; y++)
+        for (int x = 0; x < W; x++) {
+            int c1 = at(a1, x, y)[0] > 128, c2 = at(a2, x, y)[0] > 128, c2m = at(a2, x, H - 1 - y)[0] > 128;
+            covered += c1, diff += c1 != c2, diff_mirror += c1 != c2m;
+        }
+    print_message("floor: %d covered, %d differ from aa 2, %d from its mirror\n", covered, diff, diff_mirror);
+    assert_true(covered > W * H / 5);
+    assert_true(diff < covered / 20);
+    assert_true(diff_mirror > 4 * diff + 20);
+    free(a1);
+    free(a2);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test_setup_teardown(test_background_exact, open_egl, close_fixture),
+        cmocka_unit_test_setup_teardown(test_same_image_either_way, open_egl, close_fixture),
+        cmocka_unit_test_setup_teardown(test_background_exact, open_osmesa, close_fixture),
+        cmocka_unit_test_setup_teardown(test_same_image_either_way, open_osmesa, close_fixture),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
