@@ -188,7 +188,8 @@ paths:
         model/ply, model/gltf+json, model/gltf-binary), else it is sniffed
         (application/octet-stream, text/plain or none). The file is imported in a child
         process with resource limits, then stored under the sha256 of its bytes. 201 for a
-        new mesh, 200 when the same bytes were there already. Needs the bearer token when
+        new mesh, 200 when the same bytes were there already (answered from the store at
+        once, without an import). Needs the bearer token when
         the daemon has one.
       security:
         - {}

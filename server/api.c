@@ -875,8 +875,26 @@ static void h_mesh_upload(http_req *r)
 {
     api *a = http_app(r);
     size_t len;
-    if (!http_spool(r, &len, NULL) || len == 0) {
+    const char *hex = NULL;
+    if (!http_spool(r, &len, &hex) || len == 0) {
         http_reply_error(r, 400, "bad_request", NULL, "the body is empty; send the bytes of a mesh file");
+        return;
+    }
+    /* The same bytes again (a pipeline that uploads before every render): the store has
+     * them, imported and checked, under their hash. Answered here, as the commit of an
+     * existing entry is (200), without an import slot or a child process; the spool file
+     * goes with the request. ?format= and Content-Type are still checked first. */
+    store_entry e;
+    char id[80];
+    snprintf(id, sizeof id, "sha256:%s", hex ? hex : "");
+    if (hex && store_get(a->store, id, &e)) {
+        char fmt[8];
+        const char *path = http_spool(r, &len, NULL);
+        if (!upload_format(r, path, fmt, sizeof fmt)) return;
+        char loc[128];
+        snprintf(loc, sizeof loc, "/v1/meshes/%s", e.id);
+        http_add_header(r, "Location", loc);
+        reply_json(r, 200, entry_json(&e));
         return;
     }
     run_deferred(a, r, upload_deferred);

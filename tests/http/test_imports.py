@@ -4,6 +4,7 @@ the sha256 of the bytes, checked against hashlib at every padding boundary."""
 import os
 import sys
 import threading
+import time
 import unittest
 
 sys.path.insert(0, os.path.dirname(__file__))
@@ -81,6 +82,42 @@ class Imports(unittest.TestCase):
                 if r.status == 503:
                     self.assertEqual(r.json()["error"]["code"], "busy")
                     self.assertTrue(r.header("retry-after"))
+            self.assert_healthy(d)
+
+    def test_reupload_needs_no_import(self):
+        """The same bytes again are answered from the store (200, same entry) without an
+        import: the import counter does not move, and a re-upload gets through while the
+        only import slot is taken (where new bytes get 503). The format checks still apply."""
+        small = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\n"
+        with Daemon("--imports", "1") as d:
+            first = d.post("/v1/meshes", small, headers={"Content-Type": "model/obj"})
+            self.assertEqual(first.status, 201, first)
+            for _ in range(3):
+                again = d.post("/v1/meshes", small, headers={"Content-Type": "model/obj"})
+                self.assertEqual(again.status, 200, again)
+                self.assertEqual(again.json(), first.json())
+                self.assertEqual(again.header("location"), "/v1/meshes/" + first.json()["id"])
+            self.assertEqual(d.metric("primshade_mesh_imports_total", {"result": "ok"}), 1)
+            bad = d.post("/v1/meshes", small, headers={"Content-Type": "image/png"})
+            self.assertEqual(bad.status, 415, bad)
+
+            # the one slot busy with a long import
+            slow = []
+            t = threading.Thread(target=lambda: slow.append(
+                d.post("/v1/meshes", BIG + obj_grid(300), headers={"Content-Type": "model/obj"}, timeout=300)))
+            t.start()
+            deadline = time.time() + 120
+            while d.metric("primshade_imports_running") != 1 and time.time() < deadline:
+                time.sleep(0.02)
+            self.assertEqual(d.metric("primshade_imports_running"), 1, "the long import never started")
+            again = d.post("/v1/meshes", small, headers={"Content-Type": "model/obj"})
+            busy = d.post("/v1/meshes", small + b"f 2 3 4\n", headers={"Content-Type": "model/obj"})
+            running = d.metric("primshade_imports_running")
+            t.join(300)
+            self.assertEqual(running, 1, "the long import ended before the checks: they prove nothing")
+            self.assertEqual(again.status, 200, again)
+            self.assertEqual(busy.status, 503, busy)
+            self.assertEqual(slow[0].status, 201, slow[0])
             self.assert_healthy(d)
 
 

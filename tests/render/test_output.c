@@ -4,7 +4,9 @@
  * shading pass writes straight alpha itself and the rows are flipped on the CPU
  * (core/render.c, docs/PERFORMANCE.md). Checked: the background, opaque, translucent and
  * fully transparent, comes out exactly as the style gives it; the image is the right way
- * up (the aa 1 image matches the aa 2 one, and not its mirror); the floor frame too. */
+ * up (the aa 1 image matches the aa 2 one, and not its mirror); the floor frame too; and a
+ * frame does not depend on the frames rendered before it in the same context (the passes
+ * leave planes uncleared where nothing reads them). */
 #include "testutil.h"
 
 #include <math.h>
@@ -164,13 +166,71 @@ static void test_same_image_either_way(void **state)
     free(a2);
 }
 
+static uint8_t *render_doc(fixture *f, const char *json, const char *builtin)
+{
+    style *s = malloc(sizeof *s);
+    ps_error err = {0};
+    if (style_parse(json, strlen(json), NULL, s, &err) != PS_OK) fail_msg("%s: %s: %s", json, err.path, err.message);
+    mesh *m = mesh_builtin(builtin, 0, &err);
+    if (!m) fail_msg("mesh: %s", err.message);
+    char key[64];
+    snprintf(key, sizeof key, "builtin:%s", builtin);
+    uint8_t *px = NULL;
+    if (render_frame(f->rc, s, m, key, NULL, &px, NULL, &err) != PS_OK) fail_msg("render: %s", err.message);
+    mesh_free(m);
+    free(s);
+    return px;
+}
+
+/* The same style renders the same bytes whatever the context drew before: a frame of the
+ * knot in between (covering other samples, with tangents, curvature and isolines) must
+ * leave nothing behind that the next frame reads. Each style at antialias 1 and 2. */
+static void test_frames_independent(void **state)
+{
+    fixture *f = *state;
+    static const char *const styles[] = {
+        /* curvature-enhanced diffuse: the curvature pass reads neighbours' planes */
+        "{\"width\": 80, \"height\": 80, \"antialias\": %d, \"curvature\": {\"scale\": 2},"
+        " \"layers\": [{\"extent\": 180, \"color\": \"#202020\"},"
+        " {\"extent\": 0, \"falloff\": 120, \"cutoff\": 150, \"enhancement\": 40, \"transition\": 30,"
+        "  \"ramp\": [{\"at\": 0, \"color\": \"#ffe0c0\"}, {\"at\": 1, \"color\": \"#000000\"}]}]}",
+        /* isolines over a highlight: fwidth() across the silhouette */
+        "{\"width\": 80, \"height\": 80, \"antialias\": %d, \"background\": \"#00000000\","
+        " \"isolines\": {\"layer\": 1, \"count\": 6, \"color\": \"#ff0000\", \"width\": 1.5},"
+        " \"layers\": [{\"extent\": 180, \"color\": \"#303030\"},"
+        " {\"extent\": 0, \"falloff\": 150, \"cutoff\": 170, \"specularity\": 0.5,"
+        "  \"ramp\": [{\"at\": 0, \"color\": \"#ffffff\"}, {\"at\": 1, \"color\": \"#000000\"}]}]}",
+    };
+    const char *between = "{\"width\": 120, \"height\": 100, \"antialias\": %d, \"curvature\": {\"scale\": 3},"
+                          " \"isolines\": {\"layer\": 0, \"count\": 9},"
+                          " \"layers\": [{\"extent\": 10, \"falloff\": 60, \"cutoff\": 90, \"anisotropy\": 0.7,"
+                          "  \"tangents\": \"meridian\", \"enhancement\": -30, \"color\": \"#40ff80\"}]}";
+    for (size_t i = 0; i < sizeof styles / sizeof styles[0]; i++)
+        for (int aa = 1; aa <= 2; aa++) {
+            char a[1024], b[1024];
+            snprintf(a, sizeof a, styles[i], aa);
+            snprintf(b, sizeof b, between, aa);
+            uint8_t *first = render_doc(f, a, "blob");
+            uint8_t *other = render_doc(f, b, "knot");
+            uint8_t *again = render_doc(f, a, "blob");
+            int differ = 0;
+            for (size_t k = 0; k < (size_t)80 * 80 * 4; k++) differ += first[k] != again[k];
+            if (differ) fail_msg("style %zu at antialias %d: %d bytes differ after a frame of the knot", i, aa, differ);
+            free(first);
+            free(other);
+            free(again);
+        }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test_setup_teardown(test_background_exact, open_egl, close_fixture),
         cmocka_unit_test_setup_teardown(test_same_image_either_way, open_egl, close_fixture),
+        cmocka_unit_test_setup_teardown(test_frames_independent, open_egl, close_fixture),
         cmocka_unit_test_setup_teardown(test_background_exact, open_osmesa, close_fixture),
         cmocka_unit_test_setup_teardown(test_same_image_either_way, open_osmesa, close_fixture),
+        cmocka_unit_test_setup_teardown(test_frames_independent, open_osmesa, close_fixture),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
