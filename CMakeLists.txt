@@ -76,21 +76,37 @@ ps_embed(ps_shader shaders glsl ${PS_SHADERS_C})
 ps_embed(ps_preset presets json ${PS_PRESETS_C})
 
 # --- core library
+# ps_mesh: the error type and the mesh module (assimp), all that the importer binary needs.
+set(PS_MESH_SRC ${CMAKE_SOURCE_DIR}/core/error.c ${CMAKE_SOURCE_DIR}/core/mesh.c ${CMAKE_SOURCE_DIR}/core/mesh_builtin.c)
+add_library(ps_mesh STATIC ${PS_MESH_SRC})
+target_include_directories(ps_mesh PUBLIC ${CMAKE_SOURCE_DIR}/core)
+target_compile_options(ps_mesh PRIVATE ${PS_C_WARNINGS})
+target_link_libraries(ps_mesh PUBLIC PkgConfig::ASSIMP Threads::Threads m)
 file(GLOB PS_CORE_SRC CONFIGURE_DEPENDS core/*.c core/*.cpp)
+list(REMOVE_ITEM PS_CORE_SRC ${PS_MESH_SRC})
 add_library(ps_core STATIC ${PS_CORE_SRC} ${PS_SHADERS_C})
 target_include_directories(ps_core PUBLIC ${CMAKE_SOURCE_DIR}/core)
 target_compile_options(ps_core PRIVATE $<$<COMPILE_LANGUAGE:C>:${PS_C_WARNINGS}> $<$<COMPILE_LANGUAGE:CXX>:${PS_WARNINGS}>)
-target_link_libraries(ps_core PUBLIC ps_glad PkgConfig::EGL PkgConfig::JANSSON PkgConfig::ASSIMP
+target_link_libraries(ps_core PUBLIC ps_mesh ps_glad PkgConfig::EGL PkgConfig::JANSSON PkgConfig::ASSIMP
                       PkgConfig::OIIO PkgConfig::PNG PkgConfig::ZLIB Threads::Threads ${CMAKE_DL_LIBS} m)
 
 # --- the primshade executable (CLI and daemon)
 file(GLOB PS_SERVER_SRC CONFIGURE_DEPENDS server/*.c)
+list(REMOVE_ITEM PS_SERVER_SRC ${CMAKE_SOURCE_DIR}/server/import_main.c)
 add_executable(primshade ${PS_SERVER_SRC} ${PS_PRESETS_C})
 target_compile_options(primshade PRIVATE ${PS_C_WARNINGS})
 target_compile_definitions(primshade PRIVATE PS_VERSION="${PROJECT_VERSION}"
                            PS_WEB_DIR_DEFAULT="${CMAKE_SOURCE_DIR}/web")
 target_link_libraries(primshade PRIVATE ps_core PkgConfig::MHD PkgConfig::CURL)
 set_target_properties(primshade PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+# primshade-import: the importer the daemon runs per cold mesh (server/import_main.c); it
+# must sit beside primshade. Linked with --as-needed so that it loads assimp and libc only.
+add_executable(primshade-import server/import_main.c server/sandbox.c)
+target_compile_options(primshade-import PRIVATE ${PS_C_WARNINGS})
+target_link_libraries(primshade-import PRIVATE ps_mesh)
+target_link_options(primshade-import PRIVATE -Wl,--as-needed)
+set_target_properties(primshade-import PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+add_dependencies(primshade primshade-import)
 
 if(PRIMSHADE_TESTS)
   enable_testing()

@@ -11,6 +11,7 @@
 #include <fcntl.h>
 #include <limits.h>
 #include <poll.h>
+#include <pthread.h>
 #include <signal.h>
 #include <spawn.h>
 #include <stdint.h>
@@ -25,6 +26,12 @@
 #include <unistd.h>
 
 #define WIRE_MAGIC 0x494d5350u /* "PSMI" */
+/* Bumped whenever the wire format or the child's arguments change. The parent passes
+ * WIRE_TOKEN (this and the structures' sizes) to the child, which refuses a token not its
+ * own with EXIT_WIRE and writes nothing: an importer binary from another build (installed
+ * beside a daemon that is still running, say) is never trusted to speak this format. */
+#define WIRE_VERSION 2
+#define EXIT_WIRE 86
 
 /* AddressSanitizer reserves terabytes of address space for its shadow memory, so a
  * sanitizer build cannot run under RLIMIT_AS: there the memory limit is not applied (the
@@ -47,6 +54,12 @@ typedef struct wire_mesh {
 
 extern char **environ;
 
+static void wire_token(char *buf, size_t n)
+{
+    snprintf(buf, n, "psmi-%d-%zu-%zu-%zu-%zu", WIRE_VERSION, sizeof(wire_head), sizeof(wire_mesh),
+             sizeof(((ps_error *)0)->message), sizeof(((ps_error *)0)->path));
+}
+
 /* Under valgrind, /proc/self/exe is valgrind's own launcher, which refuses to be run as
  * the client; the client's path (valgrind reports it for a readlink of /proc/self/exe)
  * is spawned instead, so that imports work in tests/leaks/. Nowhere else: the running
@@ -62,7 +75,7 @@ extern char **environ;
 #define SANDBOX_ON_VALGRIND() 0
 #endif
 
-static const char *child_exe(char *buf, size_t n)
+static const char *self_exe(char *buf, size_t n)
 {
     if (SANDBOX_ON_VALGRIND()) {
         ssize_t len = readlink("/proc/self/exe", buf, n - 1);
@@ -72,6 +85,37 @@ static const char *child_exe(char *buf, size_t n)
         }
     }
     return "/proc/self/exe";
+}
+
+/* The importer: `primshade-import` beside the running binary when it is there (built and
+ * installed with it: it links assimp and nothing else, so it starts in a few
+ * milliseconds, where an exec of the whole daemon, with its 260 shared libraries
+ * (OpenImageIO's codecs, Mesa, curl), costs a quarter of a second); else the running
+ * binary itself (`serve --import-child`). Looked up once. */
+static pthread_once_t importer_once = PTHREAD_ONCE_INIT;
+static char importer_path[PATH_MAX];
+
+static void find_importer(void)
+{
+    char self[PATH_MAX];
+    ssize_t len = readlink("/proc/self/exe", self, sizeof self - 1);
+    if (len <= 0) return;
+    self[len] = '\0';
+    char *slash = strrchr(self, '/');
+    if (!slash) return;
+    slash[1] = '\0';
+    char path[PATH_MAX + 32];
+    snprintf(path, sizeof path, "%sprimshade-import", self);
+    struct stat st;
+    if (strlen(path) < sizeof importer_path && stat(path, &st) == 0 && S_ISREG(st.st_mode) &&
+        access(path, X_OK) == 0)
+        snprintf(importer_path, sizeof importer_path, "%s", path);
+}
+
+const char *sandbox_importer(void)
+{
+    pthread_once(&importer_once, find_importer);
+    return importer_path[0] ? importer_path : NULL;
 }
 
 /* ---------------------------------------------------------------- child side */
@@ -120,10 +164,14 @@ bool sandbox_memory_limited(void) { return SANDBOX_LIMIT_AS; }
 
 int sandbox_child_main(int argc, char **argv)
 {
-    if (argc != 8) {
-        fprintf(stderr, "primshade: --import-child MODE PATH HINT MEM CPU MAXV MAXT (internal)\n");
+    char token[96];
+    wire_token(token, sizeof token);
+    if (argc >= 2 && strcmp(argv[1], token) != 0) return EXIT_WIRE; /* another build's parent */
+    if (argc != 9) {
+        fprintf(stderr, "primshade: --import-child TOKEN MODE PATH HINT MEM CPU MAXV MAXT (internal)\n");
         return 2;
     }
+    argv++; /* the rest as before the token */
     const char *mode = argv[1], *path = argv[2], *hint = argv[3];
     long long mem = atoll(argv[4]);
     long cpu = atol(argv[5]);
@@ -228,9 +276,27 @@ static float *read_floats(int fd, size_t count, double deadline, int *rc)
     return a;
 }
 
+static mesh *import_with(const char *exe, int use_helper, const char *path, const char *hint, sandbox_mode mode,
+                         const sandbox_desc *desc, int *wire_refused, ps_error *err);
+
 mesh *sandbox_import(const char *path, const char *hint, sandbox_mode mode, const sandbox_desc *desc,
                      ps_error *err)
 {
+    const char *helper = sandbox_importer();
+    int refused = 0;
+    if (helper) {
+        mesh *m = import_with(helper, 1, path, hint, mode, desc, &refused, err);
+        if (!refused) return m;
+        /* another build's importer: the running binary imports instead */
+    }
+    char exe[PATH_MAX];
+    return import_with(self_exe(exe, sizeof exe), 0, path, hint, mode, desc, &refused, err);
+}
+
+static mesh *import_with(const char *exe, int use_helper, const char *path, const char *hint, sandbox_mode mode,
+                         const sandbox_desc *desc, int *wire_refused, ps_error *err)
+{
+    *wire_refused = 0;
     static const sandbox_desc none = {0};
     if (!desc) desc = &none;
     long long mem = desc->memory_bytes ? desc->memory_bytes : 2048LL * 1024 * 1024;
@@ -244,8 +310,13 @@ mesh *sandbox_import(const char *path, const char *hint, sandbox_mode mode, cons
     snprintf(a_cpu, sizeof a_cpu, "%d", cpu);
     snprintf(a_v, sizeof a_v, "%u", maxv);
     snprintf(a_t, sizeof a_t, "%u", maxt);
-    char *argv[] = {"primshade", "serve", "--import-child", mode == SANDBOX_FILE ? "file" : "memory",
-                    (char *)path, (char *)(hint && hint[0] ? hint : "-"), a_mem, a_cpu, a_v, a_t, NULL};
+    char token[96];
+    wire_token(token, sizeof token);
+    char *self_argv[] = {"primshade", "serve", "--import-child", token, mode == SANDBOX_FILE ? "file" : "memory",
+                         (char *)path, (char *)(hint && hint[0] ? hint : "-"), a_mem, a_cpu, a_v, a_t, NULL};
+    /* the helper's argv: the same from "--import-child" on */
+    char **argv = use_helper ? self_argv + 1 : self_argv;
+    if (use_helper) argv[0] = "primshade-import";
 
     int pfd[2];
     if (pipe2(pfd, O_CLOEXEC) != 0) {
@@ -270,8 +341,7 @@ mesh *sandbox_import(const char *path, const char *hint, sandbox_mode mode, cons
     posix_spawnattr_setsigdefault(&attr, &defaults);
     posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
     pid_t pid;
-    char exe[PATH_MAX];
-    int rc = posix_spawn(&pid, child_exe(exe, sizeof exe), &fa, &attr, argv, environ);
+    int rc = posix_spawn(&pid, exe, &fa, &attr, argv, environ);
     posix_spawn_file_actions_destroy(&fa);
     posix_spawnattr_destroy(&attr);
     close(pfd[1]);
@@ -337,6 +407,11 @@ mesh *sandbox_import(const char *path, const char *hint, sandbox_mode mode, cons
     if (r != 0 && m) {
         mesh_free(m);
         m = NULL;
+    }
+    if (r == -1 && WIFEXITED(status) && WEXITSTATUS(status) == EXIT_WIRE) {
+        *wire_refused = 1;
+        ps_error_set(err, PS_ERR_INTERNAL, NULL, "the importer %s is from another build of primshade", exe);
+        return NULL;
     }
     if (r == -2) {
         ps_error_set(err, PS_ERR_MESH, NULL, "importing the mesh took longer than %d s; it was stopped", timeout);

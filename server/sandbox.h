@@ -4,8 +4,10 @@
  * hostile files; a malformed, hostile or huge file may crash it, exhaust memory or spin.
  * Run in the daemon, any of these takes every request down with it. In a child with
  * RLIMIT_AS (memory), RLIMIT_CPU and a wall-clock timeout, the worst case is a dead child
- * and a 4xx for the one upload. The child is a fresh exec of the same binary
- * (/proc/self/exe serve --import-child ...) rather than a bare fork, because the daemon
+ * and a 4xx for the one upload. The child is a fresh exec of `primshade-import` (the
+ * importer alone, built with the daemon and installed beside it; it starts 10x faster)
+ * or, where that is absent or from another build, of the same binary
+ * (/proc/self/exe serve --import-child ...), rather than a bare fork, because the daemon
  * is multi-threaded (GL drivers, HTTP threads) and a forked copy of it could deadlock on
  * a lock some other thread held at the fork. The parent trusts nothing it gets back: it
  * bounds every count before allocating and runs mesh_check on the result.
@@ -45,8 +47,14 @@ mesh *sandbox_import(const char *path, const char *hint, sandbox_mode mode, cons
 /* false in AddressSanitizer builds, where RLIMIT_AS cannot be used. */
 bool sandbox_memory_limited(void);
 
-/* The child's side: `primshade serve --import-child MODE PATH HINT MEM CPU MAXV MAXT`,
- * argv[0] being "--import-child". Returns the exit code. */
+/* The importer binary that sandbox_import runs: `primshade-import` beside the running
+ * binary, or NULL when it is absent (the running binary is run instead). */
+const char *sandbox_importer(void);
+
+/* The child's side, in both binaries: `primshade-import --import-child TOKEN MODE PATH
+ * HINT MEM CPU MAXV MAXT` or `primshade serve --import-child ...`, argv[0] being
+ * "--import-child". TOKEN names the wire format; a child of another build exits 86
+ * without a word. Returns the exit code. */
 int sandbox_child_main(int argc, char **argv);
 
 #endif

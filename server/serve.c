@@ -112,6 +112,11 @@ int serve_main(int argc, char **argv)
     config_log(&cfg, stderr);
     if (!sandbox_memory_limited())
         fprintf(stderr, "primshade: warning: sanitizer build: mesh imports run without the memory limit\n");
+    if (sandbox_importer())
+        fprintf(stderr, "primshade: mesh imports run in %s\n", sandbox_importer());
+    else
+        fprintf(stderr, "primshade: mesh imports run in this binary (no primshade-import beside it: each cold "
+                        "mesh costs an exec of the daemon, about 10x slower)\n");
 
     static api a;
     memset(&a, 0, sizeof a);

@@ -6,7 +6,7 @@ cmake_minimum_required(VERSION 3.25)
 # ctest does exactly that (tests/fuzz/fuzz.cmake, in ${CMAKE_BINARY_DIR}/fuzz) and then
 # runs every harness for a short while over its seed corpus; bench/fuzz.sh runs them long.
 #
-# Every source file of core/ and server/ (but main.c) is compiled again here with
+# Every source file of core/ and server/ (but main.c and import_main.c) is compiled again here with
 # coverage instrumentation, AddressSanitizer and UndefinedBehaviorSanitizer, so that
 # the harnesses call exactly the daemon's code; each harness links only what it uses.
 project(primshade_fuzz C CXX)
@@ -75,7 +75,7 @@ target_link_libraries(ps_fuzz_core PUBLIC ps_fuzz_glad PkgConfig::EGL PkgConfig:
                       PkgConfig::OIIO PkgConfig::PNG PkgConfig::ZLIB Threads::Threads ${CMAKE_DL_LIBS} m)
 
 file(GLOB PS_SERVER_SRC CONFIGURE_DEPENDS ${PS_ROOT}/server/*.c)
-list(FILTER PS_SERVER_SRC EXCLUDE REGEX "/main\\.c$")
+list(FILTER PS_SERVER_SRC EXCLUDE REGEX "/(import_)?main\\.c$")
 add_library(ps_fuzz_server STATIC ${PS_SERVER_SRC} ${CMAKE_BINARY_DIR}/presets_embedded.c)
 target_include_directories(ps_fuzz_server PUBLIC ${PS_ROOT}/server)
 target_compile_definitions(ps_fuzz_server PRIVATE PS_VERSION="fuzz" PS_WEB_DIR_DEFAULT="${PS_ROOT}/web")

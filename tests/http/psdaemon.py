@@ -51,7 +51,8 @@ class Response:
 class Daemon:
     """One `primshade serve` process. Use as a context manager, or start()/stop()."""
 
-    def __init__(self, *args, data_dir=None, env=None, start_timeout=15.0):
+    def __init__(self, *args, data_dir=None, env=None, start_timeout=15.0, binary=None):
+        self.binary = binary or PRIMSHADE
         self.data_dir = data_dir or scratch_dir("data")
         self.args = ["--listen", "127.0.0.1:0", "--data-dir", self.data_dir] + list(args)
         self.env = dict(os.environ)
@@ -70,7 +71,7 @@ class Daemon:
         self.lines = []
         self._listening.clear()
         self.port = None
-        self.proc = subprocess.Popen([PRIMSHADE, "serve"] + self.args, stdin=subprocess.DEVNULL,
+        self.proc = subprocess.Popen([self.binary, "serve"] + self.args, stdin=subprocess.DEVNULL,
                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=self.env)
         self._reader = threading.Thread(target=self._read_stderr, daemon=True)
         self._reader.start()

@@ -2,13 +2,16 @@
 hostile or huge file into a 4xx while the daemon keeps serving. Also: the content id is
 the sha256 of the bytes, checked against hashlib at every padding boundary."""
 import os
+import shutil
+import subprocess
 import sys
+import tempfile
 import threading
 import time
 import unittest
 
 sys.path.insert(0, os.path.dirname(__file__))
-from psdaemon import Daemon, obj_grid, sha256_hex, small_style  # noqa: E402
+from psdaemon import PRIMSHADE, Daemon, obj_grid, obj_tetrahedron, scratch_dir, sha256_hex, small_style  # noqa: E402
 
 BIG = obj_grid(600)  # 361k vertices, 720k triangles, ~25 MB of OBJ
 
@@ -118,6 +121,70 @@ class Imports(unittest.TestCase):
             self.assertEqual(again.status, 200, again)
             self.assertEqual(busy.status, 503, busy)
             self.assertEqual(slow[0].status, 201, slow[0])
+            self.assert_healthy(d)
+
+    # ---------------------------------------------------------------- the importer binary
+    def upload_tetrahedron(self, d):
+        r = d.post("/v1/meshes", obj_tetrahedron(), headers={"Content-Type": "model/obj"})
+        self.assertEqual(r.status, 201, (r, d.log()))
+        self.assertEqual((r.json()["vertices"], r.json()["triangles"]), (4, 4))
+        return r
+
+    def test_importer_beside_the_daemon(self):
+        """Imports run in primshade-import, built beside primshade, which loads a handful of
+        libraries where the daemon loads hundreds (what makes it start fast)."""
+        importer = os.path.join(os.path.dirname(PRIMSHADE), "primshade-import")
+        self.assertTrue(os.access(importer, os.X_OK), importer)
+        with Daemon() as d:
+            self.assertIn("primshade: mesh imports run in %s" % os.path.realpath(importer), d.log_lines())
+            self.upload_tetrahedron(d)
+            self.assertEqual(d.metric("primshade_mesh_imports_total", {"result": "ok"}), 1)
+        libs = lambda exe: [l for l in subprocess.run(["ldd", exe], capture_output=True, text=True).stdout.splitlines()
+                            if "=>" in l]
+        small, big = libs(importer), libs(PRIMSHADE)
+        self.assertLess(len(small), 20, small)
+        self.assertGreater(len(big), 5 * len(small))
+        self.assertFalse([l for l in small if "OpenImageIO" in l or "EGL" in l or "microhttpd" in l], small)
+        # run by hand, it says what it is and does nothing
+        p = subprocess.run([importer], capture_output=True, text=True)
+        self.assertEqual(p.returncode, 2)
+        self.assertIn("run by it", p.stderr)
+
+    def copy_daemon(self, importer_script=None):
+        folder = tempfile.mkdtemp(prefix="ps-importer-", dir=scratch_dir("importer"))
+        exe = os.path.join(folder, "primshade")
+        shutil.copy2(PRIMSHADE, exe)
+        if importer_script is not None:
+            path = os.path.join(folder, "primshade-import")
+            with open(path, "w") as f:
+                f.write(importer_script)
+            os.chmod(path, 0o755)
+        return exe
+
+    def test_without_the_importer_the_daemon_imports_itself(self):
+        with Daemon(binary=self.copy_daemon()) as d:
+            self.assertTrue([l for l in d.log_lines() if l.startswith("primshade: mesh imports run in this binary")],
+                            d.log())
+            self.upload_tetrahedron(d)
+            self.assert_healthy(d)
+
+    def test_an_importer_of_another_build_is_not_used(self):
+        """An importer that does not know this build's wire token (here one that answers as
+        a child of another build does: exit 86, nothing written) is passed over: the daemon
+        imports itself, the upload succeeds."""
+        with Daemon(binary=self.copy_daemon("#!/bin/sh\nexit 86\n")) as d:
+            self.assertIn("primshade-import", d.log())
+            self.upload_tetrahedron(d)
+            self.assertEqual(d.metric("primshade_mesh_imports_total", {"result": "ok"}), 1)
+
+    def test_an_importer_that_lies_is_not_believed(self):
+        """Whatever an importer writes, the daemon checks it: garbage is a 422 for that
+        upload, not a crash."""
+        script = "#!/bin/sh\nhead -c 4096 /dev/urandom\nexit 0\n"
+        with Daemon(binary=self.copy_daemon(script)) as d:
+            r = d.post("/v1/meshes", obj_tetrahedron(), headers={"Content-Type": "model/obj"})
+            self.assertEqual(r.status, 422, r)
+            self.assertEqual(r.json()["error"]["code"], "bad_mesh")
             self.assert_healthy(d)
 
 
