@@ -104,12 +104,15 @@ static void find_importer(void)
     char *slash = strrchr(self, '/');
     if (!slash) return;
     slash[1] = '\0';
-    char path[PATH_MAX + 32];
-    snprintf(path, sizeof path, "%sprimshade-import", self);
+    static const char name[] = "primshade-import";
+    size_t dir_len = strlen(self);
+    if (dir_len + sizeof name > sizeof importer_path) return;
+    char path[sizeof importer_path];
+    memcpy(path, self, dir_len);
+    memcpy(path + dir_len, name, sizeof name);
     struct stat st;
-    if (strlen(path) < sizeof importer_path && stat(path, &st) == 0 && S_ISREG(st.st_mode) &&
-        access(path, X_OK) == 0)
-        snprintf(importer_path, sizeof importer_path, "%s", path);
+    if (stat(path, &st) == 0 && S_ISREG(st.st_mode) && access(path, X_OK) == 0)
+        memcpy(importer_path, path, sizeof path);
 }
 
 const char *sandbox_importer(void)
