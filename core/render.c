@@ -96,8 +96,6 @@ struct render_ctx {
     shade_prog shade[SHADE_VARIANTS]; /* [0]: every feature on, never evicted */
     int nshade;
     GLuint ubo_layers, tex_ramps, empty_vao;
-    int drain;                  /* llvmpipe: finish and drain between passes (see pass_end) */
-    GLuint drain_fbo, drain_rb; /* a 1x1 target for the drain's empty scene */
     float ramp_cache[RAMP_ROWS][RAMP_WIDTH * 4];
     int ramp_valid[RAMP_ROWS];
     GLuint tex_mask[STYLE_MAX_MASKS];
@@ -301,17 +299,6 @@ render_ctx *render_create(gl_context *ctx, const render_desc *desc, ps_error *er
     gl->TexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_EDGE);
     gl->TexParameteri(GL_TEXTURE_2D_ARRAY, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_EDGE);
     gl->GenVertexArrays(1, &r->empty_vao);
-    const char *renderer = gl_backend_renderer(ctx);
-    r->drain = renderer && strstr(renderer, "llvmpipe") != NULL;
-    if (r->drain) {
-        gl->GenRenderbuffers(1, &r->drain_rb);
-        gl->BindRenderbuffer(GL_RENDERBUFFER, r->drain_rb);
-        gl->RenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, 1, 1);
-        gl->GenFramebuffers(1, &r->drain_fbo);
-        gl->BindFramebuffer(GL_FRAMEBUFFER, r->drain_fbo);
-        gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, r->drain_rb);
-        gl->BindFramebuffer(GL_FRAMEBUFFER, 0);
-    }
     GLint mt = 0, mr = 0;
     gl->GetIntegerv(GL_MAX_TEXTURE_SIZE, &mt);
     gl->GetIntegerv(GL_MAX_RENDERBUFFER_SIZE, &mr);
@@ -772,38 +759,6 @@ static void bind_tex(GladGLContext *gl, int unit, GLenum target_, GLuint tex, GL
 }
 
 /* The frame itself, on a working copy s that it may change (frame constants). */
-/* The end of a pass. Mesa 22's llvmpipe has a race that crashed the soak (docs/SOAK.md,
- * "The crash"): a rasterizer thread signals a scene's fence and only then tears the scene
- * down (frees its resource list), while the context's next call (a draw that samples the
- * pass's output, a buffer upload) walks every scene of the context without the scene's
- * lock (lp_setup_is_resource_referenced; later Mesa takes scene->mutex there). A
- * glFinish returns at the fence, right into that window. So on llvmpipe each pass ends
- * with a glFinish and a drain: an empty scene on a 1x1 target, finished in turn. The
- * rasterizer takes scenes in order on the same threads, so when the empty scene's fence
- * signals, the pass's scene has been torn down; the empty scene's own teardown frees
- * nothing a walk reads (no resources, one data block, which is kept). It costs a
- * rasterizer round trip (tens of microseconds) a pass; the finishes themselves cost nothing
- * measurable on llvmpipe (docs/PERFORMANCE.md). Elsewhere a pass ends with a glFinish
- * only when timed. */
-static void drain(render_ctx *r)
-{
-    GladGLContext *gl = r->gl;
-    gl->BindFramebuffer(GL_FRAMEBUFFER, r->drain_fbo);
-    gl->ClearColor(0, 0, 0, 0);
-    gl->Clear(GL_COLOR_BUFFER_BIT);
-    gl->Finish();
-}
-
-static void pass_end(render_ctx *r, int timed)
-{
-    if (r->drain) {
-        r->gl->Finish();
-        drain(r);
-    } else if (timed) {
-        r->gl->Finish();
-    }
-}
-
 /* GL's rows run bottom to top; the image's top to bottom. */
 static void flip_rows(uint8_t *px, int w, int h)
 {
@@ -888,7 +843,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         gl->UniformMatrix4fv(r->loc.f_proj, 1, GL_FALSE, cam.proj);
         gl->BindVertexArray(g->vao);
         gl->DrawElements(GL_TRIANGLES, g->count, GL_UNSIGNED_INT, NULL);
-        pass_end(r, timing != NULL);
+        if (timing) gl->Finish();
         tm.geometry_ms = now_ms() - t1;
     } else {
         /* The layers first: what they use decides which G-buffer planes are written. */
@@ -917,7 +872,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         gl->UniformMatrix4fv(r->loc.g_proj, 1, GL_FALSE, cam.proj);
         gl->BindVertexArray(g->vao);
         gl->DrawElements(GL_TRIANGLES, g->count, GL_UNSIGNED_INT, NULL);
-        pass_end(r, timing != NULL);
+        if (timing) gl->Finish();
         double t2 = now_ms();
         tm.geometry_ms = t2 - t1;
         gl->BindVertexArray(r->empty_vao);
@@ -945,7 +900,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
             gl->Uniform1f(r->loc.k_spp, (float)aa);
             gl->DrawArrays(GL_TRIANGLES, 0, 3);
         }
-        pass_end(r, timing != NULL);
+        if (timing) gl->Finish();
         double t3 = now_ms();
         tm.curvature_ms = t3 - t2;
 
@@ -991,7 +946,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         gl->Uniform4fv(sp->iso_color, 1, s->isolines.rgba);
         gl->Uniform1f(sp->iso_width, s->isolines.width * (float)aa);
         gl->DrawArrays(GL_TRIANGLES, 0, 3);
-        pass_end(r, timing != NULL);
+        if (timing) gl->Finish();
         tm.shading_ms = now_ms() - t3;
     }
 
@@ -1020,7 +975,6 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
     }
     gl->PixelStorei(GL_PACK_ALIGNMENT, 1);
     gl->ReadPixels(0, 0, ow, oh, GL_RGBA, GL_UNSIGNED_BYTE, px);
-    if (r->drain) drain(r); /* the readback waited for the last scene: its teardown too (pass_end) */
     if (direct) flip_rows(px, ow, oh);
     tm.readback_ms = now_ms() - t4;
     gl->BindVertexArray(0);
@@ -1064,8 +1018,6 @@ void render_destroy(render_ctx *r)
     if (r->ubo_layers) gl->DeleteBuffers(1, &r->ubo_layers);
     if (r->tex_ramps) gl->DeleteTextures(1, &r->tex_ramps);
     if (r->empty_vao) gl->DeleteVertexArrays(1, &r->empty_vao);
-    if (r->drain_fbo) gl->DeleteFramebuffers(1, &r->drain_fbo);
-    if (r->drain_rb) gl->DeleteRenderbuffers(1, &r->drain_rb);
     for (int k = 0; k < STYLE_MAX_MASKS; k++) {
         if (r->tex_mask[k]) gl->DeleteTextures(1, &r->tex_mask[k]);
         free(r->mask_key[k]);
