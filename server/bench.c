@@ -137,25 +137,6 @@ static void header(const out *o, const char *title)
 
 /* ---- inputs ---- */
 
-static char *read_file(const char *path, size_t *len)
-{
-    FILE *f = strcmp(path, "-") ? fopen(path, "rb") : stdin;
-    if (!f) return NULL;
-    size_t cap = 1 << 16, n = 0, got;
-    char *buf = malloc(cap);
-    while (buf && (got = fread(buf + n, 1, cap - n, f)) > 0) {
-        n += got;
-        if (n == cap) {
-            char *nb = realloc(buf, cap *= 2);
-            if (!nb) free(buf);
-            buf = nb;
-        }
-    }
-    if (f != stdin) fclose(f);
-    if (buf) *len = n;
-    return buf;
-}
-
 static int parse_int(const char *flag, const char *v, int lo, int hi, int *outv)
 {
     char *end;
@@ -343,7 +324,7 @@ int cli_bench(int argc, char **argv)
     }
 
     size_t len = 0;
-    char *json = read_file(in, &len);
+    char *json = cli_read_all(in, &len);
     if (!json) {
         fprintf(stderr, "primshade bench: cannot read %s: %s\n", in, strerror(errno));
         return 1;

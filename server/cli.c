@@ -17,7 +17,7 @@
 #include "render.h"
 #include "style.h"
 
-static char *read_all(const char *path, size_t *len)
+char *cli_read_all(const char *path, size_t *len)
 {
     FILE *f = strcmp(path, "-") ? fopen(path, "rb") : stdin;
     if (!f) return NULL;
@@ -47,7 +47,7 @@ static int print_error(const char *what, const ps_error *err)
 static int load_style(const char *path, style *s)
 {
     size_t len = 0;
-    char *json = read_all(path, &len);
+    char *json = cli_read_all(path, &len);
     if (!json) {
         fprintf(stderr, "primshade: cannot read %s: %s\n", path, strerror(errno));
         return 1;

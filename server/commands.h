@@ -11,4 +11,9 @@ int serve_main(int argc, char **argv);     /* serve.c: the HTTP daemon */
 int cli_thumbnails(int argc, char **argv); /* thumbnails.c: a folder of meshes in one process */
 int cli_bench(int argc, char **argv);      /* bench.c: stage timings of one style, against the floor */
 
+#include <stddef.h>
+/* cli.c: the whole file at path ("-": standard input) in a malloc'd buffer the caller
+ * frees, its length in *len; NULL when it cannot be read or memory runs out. */
+char *cli_read_all(const char *path, size_t *len);
+
 #endif
