@@ -27,7 +27,7 @@
 
 #define WIRE_MAGIC 0x494d5350u /* "PSMI" */
 /* Bumped whenever the wire format or the child's arguments change. The parent passes
- * WIRE_TOKEN (this and the structures' sizes) to the child, which refuses a token not its
+ * a token (wire_token: this and the structures' sizes) to the child, which refuses one not its
  * own with EXIT_WIRE and writes nothing: an importer binary from another build (installed
  * beside a daemon that is still running, say) is never trusted to speak this format. */
 #define WIRE_VERSION 2
