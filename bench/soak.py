@@ -30,7 +30,6 @@ run (exit status 1) when it does, or when the daemon dies or answers a 5xx other
 503, or the bound is exceeded.
 """
 import argparse
-import base64
 import http.client
 import json
 import os
@@ -47,24 +46,8 @@ from collections import Counter, defaultdict
 
 ROOT = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 MiB = 1024 * 1024
-
-
-def b64url(doc):
-    return base64.urlsafe_b64encode(json.dumps(doc).encode()).decode().rstrip("=")
-
-
-def obj_grid(n, z):
-    lines = []
-    for j in range(n + 1):
-        for i in range(n + 1):
-            x, y = i / n * 2 - 1, j / n * 2 - 1
-            lines.append("v %.5f %.5f %.5f" % (x, y, z + 0.3 * (1 - x * x) * (1 - y * y)))
-    for j in range(n):
-        for i in range(n):
-            a = j * (n + 1) + i + 1
-            lines.append("f %d %d %d" % (a, a + 1, a + n + 2))
-            lines.append("f %d %d %d" % (a, a + n + 2, a + n + 1))
-    return ("\n".join(lines) + "\n").encode()
+sys.path.insert(0, os.path.join(ROOT, "tests", "http"))
+from psdaemon import b64url, obj_grid  # noqa: E402  (the test suite's helpers)
 
 
 def proc_status(pid):

@@ -876,7 +876,8 @@ static void h_mesh_upload(http_req *r)
     api *a = http_app(r);
     size_t len;
     const char *hex = NULL;
-    if (!http_spool(r, &len, &hex) || len == 0) {
+    const char *path = http_spool(r, &len, &hex);
+    if (!path || len == 0) {
         http_reply_error(r, 400, "bad_request", NULL, "the body is empty; send the bytes of a mesh file");
         return;
     }
@@ -889,7 +890,6 @@ static void h_mesh_upload(http_req *r)
     snprintf(id, sizeof id, "sha256:%s", hex ? hex : "");
     if (hex && store_get(a->store, id, &e)) {
         char fmt[8];
-        const char *path = http_spool(r, &len, NULL);
         if (!upload_format(r, path, fmt, sizeof fmt)) return;
         char loc[128];
         snprintf(loc, sizeof loc, "/v1/meshes/%s", e.id);
