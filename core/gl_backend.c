@@ -6,8 +6,9 @@
  * GL entry points differ, so every call must go through the table loaded from the
  * backend that made the context current.
  *
- * The only process-wide state is a refcount per EGL display (EGL displays are shared by
- * every context on them and eglTerminate would kill all of them), guarded by a mutex. */
+ * Process-wide state: a refcount per EGL display (EGL displays are shared by every
+ * context on them and eglTerminate would kill all of them), guarded by egl_lock; and the
+ * driver lock (gl_backend.h), taken before egl_lock whenever both are held. */
 #define _GNU_SOURCE
 #include "gl_backend.h"
 
@@ -60,6 +61,10 @@ struct gl_context {
     unsigned char osm_buf[16];
     GladGLContext gl;
 };
+
+/* ---- the driver lock (gl_backend.h) ---- */
+static pthread_mutex_t driver_lock = PTHREAD_MUTEX_INITIALIZER;
+static _Thread_local const gl_context *entered; /* between enter and leave on this thread */
 
 /* ---- EGL display refcounts ---- */
 static pthread_mutex_t egl_lock = PTHREAD_MUTEX_INITIALIZER;
@@ -318,10 +323,14 @@ gl_context *gl_backend_open(const gl_backend_desc *desc, ps_error *err)
     }
     char why_egl[600] = "", why_osm[200] = "";
     bool ok = false;
+    /* Held whatever the driver turns out to be: until the context exists its kind is
+     * unknown, and making it current and querying it are GL calls. */
+    pthread_mutex_lock(&driver_lock);
     if (desc->kind == GL_BACKEND_AUTO || desc->kind == GL_BACKEND_EGL)
         ok = egl_open(c, desc->prefer_software, why_egl, sizeof why_egl);
     if (!ok && (desc->kind == GL_BACKEND_AUTO || desc->kind == GL_BACKEND_OSMESA))
         ok = osmesa_open(c, why_osm, sizeof why_osm);
+    pthread_mutex_unlock(&driver_lock);
     if (!ok) {
         ps_error_set(err, desc->kind == GL_BACKEND_OSMESA && strstr(why_osm, "not found") ? PS_ERR_UNSUPPORTED : PS_ERR_GL,
                      NULL, "no GL 3.3 core context could be made; tried: %s%s", why_egl, why_osm);
@@ -333,15 +342,36 @@ gl_context *gl_backend_open(const gl_backend_desc *desc, ps_error *err)
 
 bool gl_backend_make_current(gl_context *c)
 {
-    if (c->kind == GL_BACKEND_EGL) return eglMakeCurrent(c->dpy, EGL_NO_SURFACE, EGL_NO_SURFACE, c->egl_ctx);
-    return c->osm.make_current(c->osm_ctx, c->osm_buf, 0x1401, 1, 1);
+    gl_backend_enter(c);
+    bool ok = c->kind == GL_BACKEND_EGL ? eglMakeCurrent(c->dpy, EGL_NO_SURFACE, EGL_NO_SURFACE, c->egl_ctx)
+                                        : c->osm.make_current(c->osm_ctx, c->osm_buf, 0x1401, 1, 1);
+    gl_backend_leave(c);
+    return ok;
 }
 
 void gl_backend_release(gl_context *c)
 {
+    gl_backend_enter(c);
     if (c->kind == GL_BACKEND_EGL) eglMakeCurrent(c->dpy, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
     else c->osm.make_current(NULL, NULL, 0, 0, 0);
+    gl_backend_leave(c);
 }
+
+void gl_backend_enter(gl_context *c)
+{
+    if (c->software) pthread_mutex_lock(&driver_lock);
+    entered = c;
+}
+
+void gl_backend_leave(gl_context *c)
+{
+    entered = NULL;
+    if (c->software) pthread_mutex_unlock(&driver_lock);
+}
+
+bool gl_backend_entered(const gl_context *c) { return c && entered == c; }
+
+bool gl_backend_serialized(const gl_context *c) { return c->software; }
 
 struct GladGLContext *gl_backend_gl(gl_context *c) { return &c->gl; }
 const char *gl_backend_name(const gl_context *c) { return c->name; }
@@ -352,6 +382,7 @@ bool gl_backend_is_software(const gl_context *c) { return c->software; }
 void gl_backend_close(gl_context *c)
 {
     if (!c) return;
+    pthread_mutex_lock(&driver_lock);
     if (c->kind == GL_BACKEND_EGL) {
         eglMakeCurrent(c->dpy, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
         eglDestroyContext(c->dpy, c->egl_ctx);
@@ -363,6 +394,7 @@ void gl_backend_close(gl_context *c)
         /* libOSMesa is not dlclose()d: Mesa keeps thread-local state and atexit hooks
          * inside it, and unloading it under them crashes at exit. */
     }
+    pthread_mutex_unlock(&driver_lock);
     free(c);
 }
 

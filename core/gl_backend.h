@@ -11,7 +11,19 @@
  * A context belongs to one thread at a time: create it, make it current on the thread
  * that renders, destroy it there.
  *
- * Does: open, make current, describe and close contexts. Does NOT: render anything.
+ * The driver lock. Mesa 22.3's llvmpipe (Debian 12) is not safe for two contexts used at
+ * once from two threads, even with nothing shared between them: mapping a resource
+ * (glReadPixels, glTexSubImage2D, a buffer upload, binding a texture to sample) runs
+ * llvmpipe_flush_resource, which walks the scenes of *every* context on the screen
+ * (lp_setup_is_resource_referenced) with no lock while their own threads append to
+ * those scenes and free their data blocks; the walker follows a freed block and faults.
+ * Later Mesa locks each scene for that walk. So every sequence of GL calls is bracketed
+ * by gl_backend_enter/gl_backend_leave: on a software context they hold one
+ * process-wide mutex, on any other they do nothing. Opening and closing a context take
+ * the mutex themselves. tests/render/test_contexts.c is the reproducer.
+ *
+ * Does: open, make current, describe, serialize and close contexts. Does NOT: render
+ * anything.
  */
 #ifndef PS_GL_BACKEND_H
 #define PS_GL_BACKEND_H
@@ -56,6 +68,21 @@ const char *gl_backend_version(const gl_context *ctx);
 
 /* true when the context renders on a CPU (llvmpipe, softpipe, swrast). */
 bool gl_backend_is_software(const gl_context *ctx);
+
+/* Bracket every sequence of GL calls made on ctx (see "The driver lock" above). On a
+ * software context (gl_backend_is_software) enter blocks until no other context of the
+ * process is between its own enter and leave; elsewhere both return at once. Not
+ * recursive: a thread between enter and leave must not enter again, nor open or close a
+ * context. */
+void gl_backend_enter(gl_context *ctx);
+void gl_backend_leave(gl_context *ctx);
+
+/* true when gl_backend_enter serializes ctx against the process's other contexts. */
+bool gl_backend_serialized(const gl_context *ctx);
+
+/* true when the calling thread is between gl_backend_enter(ctx) and gl_backend_leave(ctx)
+ * (tracked on every context, serialized or not; for assertions and tests). */
+bool gl_backend_entered(const gl_context *ctx);
 
 /* Destroys ctx; NULL does nothing. */
 void gl_backend_close(gl_context *ctx);

@@ -255,25 +255,18 @@ static shade_prog *shade_get(render_ctx *r, unsigned features, ps_error *err)
     return &r->shade[slot];
 }
 
-render_ctx *render_create(gl_context *ctx, const render_desc *desc, ps_error *err)
+static void release(render_ctx *r);
+
+/* render_create's GL work, between gl_backend_enter and gl_backend_leave. */
+static bool create_resources(render_ctx *r, ps_error *err)
 {
-    render_ctx *r = calloc(1, sizeof *r);
-    if (!r) {
-        ps_error_set(err, PS_ERR_NOMEM, NULL, "out of memory");
-        return NULL;
-    }
-    r->ctx = ctx;
-    r->gl = gl_backend_gl(ctx);
-    r->mesh_budget = desc && desc->mesh_cache_bytes ? desc->mesh_cache_bytes : (size_t)256 << 20;
     GladGLContext *gl = r->gl;
     if (!(r->prog_geom = program(gl, "geometry.vert.glsl", "geometry.frag.glsl", err)) ||
         !(r->prog_flat = program(gl, "geometry.vert.glsl", "flat.frag.glsl", err)) ||
         !(r->prog_curv = program(gl, "fullscreen.vert.glsl", "curvature.frag.glsl", err)) ||
         shade_build(gl, SF_ALL, &r->shade[0], err) != PS_OK ||
-        !(r->prog_resolve = program(gl, "fullscreen.vert.glsl", "resolve.frag.glsl", err))) {
-        render_destroy(r);
-        return NULL;
-    }
+        !(r->prog_resolve = program(gl, "fullscreen.vert.glsl", "resolve.frag.glsl", err)))
+        return false;
     r->nshade = 1;
 #define LOC(field, prog, name) r->loc.field = gl->GetUniformLocation(r->prog, name)
     LOC(g_view, prog_geom, "u_view");
@@ -305,10 +298,26 @@ render_ctx *render_create(gl_context *ctx, const render_desc *desc, ps_error *er
     r->max_size = mt < mr ? mt : mr;
     if (gl->GetError() != GL_NO_ERROR) {
         ps_error_set(err, PS_ERR_GL, NULL, "GL error while creating the renderer's resources");
-        render_destroy(r);
+        return false;
+    }
+    return true;
+}
+
+render_ctx *render_create(gl_context *ctx, const render_desc *desc, ps_error *err)
+{
+    render_ctx *r = calloc(1, sizeof *r);
+    if (!r) {
+        ps_error_set(err, PS_ERR_NOMEM, NULL, "out of memory");
         return NULL;
     }
-    return r;
+    r->ctx = ctx;
+    r->gl = gl_backend_gl(ctx);
+    r->mesh_budget = desc && desc->mesh_cache_bytes ? desc->mesh_cache_bytes : (size_t)256 << 20;
+    gl_backend_enter(ctx);
+    bool ok = create_resources(r, err);
+    if (!ok) release(r);
+    gl_backend_leave(ctx);
+    return ok ? r : NULL;
 }
 
 /* ---- targets ---- */
@@ -516,7 +525,9 @@ void render_forget_mesh(render_ctx *r, const char *key)
     for (int i = 0; i < r->nmeshes; i++)
         if (!strcmp(r->meshes[i].key, key)) {
             r->mesh_bytes -= r->meshes[i].bytes;
+            gl_backend_enter(r->ctx);
             free_gpu_mesh(r->gl, &r->meshes[i]);
+            gl_backend_leave(r->ctx);
             r->meshes[i] = r->meshes[--r->nmeshes];
             return;
         }
@@ -998,7 +1009,9 @@ ps_code render_frame(render_ctx *r, const style *s_in, const mesh *m, const char
     if (!s) return ps_error_set(err, PS_ERR_NOMEM, NULL, "out of memory");
     *s = *s_in;
     style_apply_time(s);
+    gl_backend_enter(r->ctx);
     ps_code rc = frame(r, s, m, mesh_key, opts, out, timing, err);
+    gl_backend_leave(r->ctx);
     free(s);
     return rc;
 }
@@ -1006,6 +1019,15 @@ ps_code render_frame(render_ctx *r, const style *s_in, const mesh *m, const char
 void render_destroy(render_ctx *r)
 {
     if (!r) return;
+    gl_context *ctx = r->ctx;
+    gl_backend_enter(ctx);
+    release(r);
+    gl_backend_leave(ctx);
+}
+
+/* Frees every GL resource of r and r itself; the caller holds the driver lock. */
+static void release(render_ctx *r)
+{
     GladGLContext *gl = r->gl;
     for (int i = 0; i < r->nmeshes; i++) free_gpu_mesh(gl, &r->meshes[i]);
     free(r->meshes);

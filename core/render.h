@@ -14,8 +14,10 @@
  * facing mappings per frame on the CPU; depth, height and mask mappings per pixel.
  *
  * Does: GL work of one frame. Does NOT: parse JSON, resolve mesh names, encode images,
- * create contexts (see gl_backend.h), or lock: one thread uses a render_ctx at a time,
- * with its GL context current.
+ * or create contexts (see gl_backend.h). One thread uses a render_ctx at a time, with its
+ * GL context current; each function here that makes GL calls brackets them with
+ * gl_backend_enter/leave (the driver lock), so render_ctxs on different contexts may be
+ * used from different threads at once, and the caller must not hold the lock itself.
  */
 #ifndef PS_RENDER_H
 #define PS_RENDER_H
