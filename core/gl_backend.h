@@ -20,7 +20,11 @@
  * Later Mesa locks each scene for that walk. So every sequence of GL calls is bracketed
  * by gl_backend_enter/gl_backend_leave: on a software context they hold one
  * process-wide mutex, on any other they do nothing. Opening and closing a context take
- * the mutex themselves. tests/render/test_contexts.c is the reproducer.
+ * the mutex themselves. One call may be made outside: glClientWaitSync without
+ * GL_SYNC_FLUSH_COMMANDS_BIT on a fence flushed under the lock, which only waits for
+ * llvmpipe's rasterizer threads (they read a queued scene, never its resource list) and
+ * touches no scene; render.c waits for its passes that way, so that one context builds a
+ * pass while another's is rasterized. tests/render/test_contexts.c is the reproducer.
  *
  * Does: open, make current, describe, serialize and close contexts. Does NOT: render
  * anything.

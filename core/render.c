@@ -786,6 +786,28 @@ static void flip_rows(uint8_t *px, int w, int h)
     }
 }
 
+/* Waits until the work issued so far is done, as glFinish does. On a serialized context
+ * the driver lock is released for the wait itself: the pass is flushed under the lock,
+ * then a fence is waited on outside it (a fence wait touches no scene: gl_backend.h), so
+ * that another context can build its next pass while llvmpipe's threads rasterize this
+ * one. The caller holds the lock and holds it again on return. */
+static void wait_idle(render_ctx *r)
+{
+    GladGLContext *gl = r->gl;
+    if (!gl_backend_serialized(r->ctx)) {
+        gl->Finish();
+        return;
+    }
+    GLsync f = gl->FenceSync(GL_SYNC_GPU_COMMANDS_COMPLETE, 0);
+    gl->Flush();
+    gl_backend_leave(r->ctx);
+    GLenum w;
+    do w = gl->ClientWaitSync(f, 0, 1000000000ull);
+    while (w == GL_TIMEOUT_EXPIRED);
+    gl_backend_enter(r->ctx);
+    gl->DeleteSync(f);
+}
+
 static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_key, const render_options *opts,
                      uint8_t **out, render_timing *timing, ps_error *err)
 {
@@ -854,7 +876,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         gl->UniformMatrix4fv(r->loc.f_proj, 1, GL_FALSE, cam.proj);
         gl->BindVertexArray(g->vao);
         gl->DrawElements(GL_TRIANGLES, g->count, GL_UNSIGNED_INT, NULL);
-        if (timing) gl->Finish();
+        if (timing) wait_idle(r);
         tm.geometry_ms = now_ms() - t1;
     } else {
         /* The layers first: what they use decides which G-buffer planes are written. */
@@ -883,7 +905,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         gl->UniformMatrix4fv(r->loc.g_proj, 1, GL_FALSE, cam.proj);
         gl->BindVertexArray(g->vao);
         gl->DrawElements(GL_TRIANGLES, g->count, GL_UNSIGNED_INT, NULL);
-        if (timing) gl->Finish();
+        if (timing) wait_idle(r);
         double t2 = now_ms();
         tm.geometry_ms = t2 - t1;
         gl->BindVertexArray(r->empty_vao);
@@ -911,7 +933,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
             gl->Uniform1f(r->loc.k_spp, (float)aa);
             gl->DrawArrays(GL_TRIANGLES, 0, 3);
         }
-        if (timing) gl->Finish();
+        if (timing) wait_idle(r);
         double t3 = now_ms();
         tm.curvature_ms = t3 - t2;
 
@@ -957,7 +979,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         gl->Uniform4fv(sp->iso_color, 1, s->isolines.rgba);
         gl->Uniform1f(sp->iso_width, s->isolines.width * (float)aa);
         gl->DrawArrays(GL_TRIANGLES, 0, 3);
-        if (timing) gl->Finish();
+        if (timing) wait_idle(r);
         tm.shading_ms = now_ms() - t3;
     }
 
@@ -985,6 +1007,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         return ps_error_set(err, PS_ERR_NOMEM, NULL, "out of memory for a %dx%d image", ow, oh);
     }
     gl->PixelStorei(GL_PACK_ALIGNMENT, 1);
+    if (gl_backend_serialized(r->ctx)) wait_idle(r); /* the readback's own wait, unlocked */
     gl->ReadPixels(0, 0, ow, oh, GL_RGBA, GL_UNSIGNED_BYTE, px);
     if (direct) flip_rows(px, ow, oh);
     tm.readback_ms = now_ms() - t4;

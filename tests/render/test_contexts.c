@@ -17,7 +17,8 @@
  *     framebuffer and texture binds, uploads, readback, deletes) fails the test when made
  *     outside the lock. Deterministic: a frame that forgot the lock fails at once;
  *   - the stress: several contexts rendering and mapping at once for a bounded time, each
- *     thread's frames made and correct (no GL error, the expected background pixel). */
+ *     thread's frames made and correct (no GL error, the expected background pixel),
+ *     including the waits render.c makes with the lock released. */
 #include "testutil.h"
 
 #include <glad/gl.h>
@@ -263,7 +264,8 @@ typedef struct stress {
 
 /* Renders six-layer frames of varied sizes on the built-in meshes, dropping and
  * re-uploading the meshes (buffer uploads map resources too), and checks the corner
- * pixel is the background. */
+ * pixel is the background. Thread 0 asks for stage times, so that it waits for each pass
+ * with the lock released (render.c, wait_idle); thread 1 only for the readback. */
 static void *renderer_main(void *arg)
 {
     stress *st = arg;
@@ -286,7 +288,8 @@ static void *renderer_main(void *arg)
         snprintf(key, sizeof key, "builtin:%s#%ld", names[mi], st->frames % 3);
         style *s = six_layers(w, h, aa);
         uint8_t *px = NULL;
-        if (render_frame(r, s, ms[mi], key, NULL, &px, NULL, &err) != PS_OK)
+        render_timing tm = {0}; /* thread 0 asks for stage times: a fence wait per pass */
+        if (render_frame(r, s, ms[mi], key, NULL, &px, st->id == 0 ? &tm : NULL, &err) != PS_OK)
             snprintf(st->failure, sizeof st->failure, "frame %ld: %s", st->frames, err.message);
         else if (px[0] != 0x20 || px[1] != 0x40 || px[2] != 0x60 || px[3] != 0xff)
             snprintf(st->failure, sizeof st->failure, "frame %ld: corner %02x%02x%02x%02x, not the background",
