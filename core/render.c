@@ -61,7 +61,7 @@ enum {
 typedef struct shade_prog {
     unsigned features;
     GLuint prog;
-    GLint nlayers, background, ortho, up, x, normal, tangent, position, kappa, ramps;
+    GLint nlayers, background, ortho, up, x, normal, tangent, surface, kappa, ramps;
     GLint uv, inv_view, depth, height, mask[STYLE_MAX_MASKS], iso, iso_count, iso_color, iso_width, straight;
     unsigned long long last_used;
 } shade_prog;
@@ -76,7 +76,7 @@ typedef struct gpu_mesh {
 
 typedef struct target {
     int w, h;
-    GLuint fbo_g, tex_normal, tex_tangent, tex_position, tex_uv, rb_depth;
+    GLuint fbo_g, tex_normal, tex_tangent, tex_surface, tex_uv, rb_depth;
     GLuint fbo_k, tex_kappa;
     GLuint fbo_c, tex_color;
     int ow, oh;
@@ -90,7 +90,7 @@ struct render_ctx {
     GLuint prog_geom, prog_curv, prog_resolve, prog_flat;
     struct {
         GLint g_view, g_proj, f_view, f_proj;
-        GLint k_normal, k_position, k_stride, k_spp;
+        GLint k_surface, k_stride, k_spp;
         GLint r_color, r_aa, r_height;
     } loc;
     shade_prog shade[SHADE_VARIANTS]; /* [0]: every feature on, never evicted */
@@ -205,7 +205,7 @@ static ps_code shade_build(GladGLContext *gl, unsigned features, shade_prog *sp,
     SLOC(x, "u_x_view");
     SLOC(normal, "u_normal");
     SLOC(tangent, "u_tangent");
-    SLOC(position, "u_position");
+    SLOC(surface, "u_surface");
     SLOC(kappa, "u_kappa");
     SLOC(ramps, "u_ramps");
     SLOC(uv, "u_uv");
@@ -273,8 +273,7 @@ static bool create_resources(render_ctx *r, ps_error *err)
     LOC(g_proj, prog_geom, "u_proj");
     LOC(f_view, prog_flat, "u_view");
     LOC(f_proj, prog_flat, "u_proj");
-    LOC(k_normal, prog_curv, "u_normal");
-    LOC(k_position, prog_curv, "u_position");
+    LOC(k_surface, prog_curv, "u_surface");
     LOC(k_stride, prog_curv, "u_stride");
     LOC(k_spp, prog_curv, "u_samples_per_pixel");
     LOC(r_color, prog_resolve, "u_color");
@@ -338,7 +337,7 @@ static GLuint make_tex(GladGLContext *gl, GLenum ifmt, GLenum fmt, GLenum type, 
 static void free_target(GladGLContext *gl, target *t)
 {
     GLuint fbos[] = {t->fbo_g, t->fbo_k, t->fbo_c, t->fbo_out, t->fbo_direct};
-    GLuint texs[] = {t->tex_normal, t->tex_tangent, t->tex_position, t->tex_kappa, t->tex_color, t->tex_uv};
+    GLuint texs[] = {t->tex_normal, t->tex_tangent, t->tex_surface, t->tex_kappa, t->tex_color, t->tex_uv};
     GLuint rbs[] = {t->rb_depth, t->rb_out};
     gl->DeleteFramebuffers(5, fbos);
     gl->DeleteTextures(6, texs);
@@ -360,7 +359,8 @@ static ps_code ensure_target(render_ctx *r, int w, int h, int ow, int oh, ps_err
 
     t->tex_normal = make_tex(gl, GL_RGBA16F, GL_RGBA, GL_FLOAT, nw, nh, GL_NEAREST);
     t->tex_tangent = make_tex(gl, GL_RGBA16F, GL_RGBA, GL_FLOAT, nw, nh, GL_NEAREST);
-    t->tex_position = make_tex(gl, GL_RGBA32F, GL_RGBA, GL_FLOAT, nw, nh, GL_NEAREST);
+    /* position bits + packed normal x, y (geometry.frag.glsl): one texel per curvature tap */
+    t->tex_surface = make_tex(gl, GL_RGBA32UI, GL_RGBA_INTEGER, GL_UNSIGNED_INT, nw, nh, GL_NEAREST);
     t->tex_uv = make_tex(gl, GL_RG32F, GL_RG, GL_FLOAT, nw, nh, GL_NEAREST);
     gl->GenRenderbuffers(1, &t->rb_depth);
     gl->BindRenderbuffer(GL_RENDERBUFFER, t->rb_depth);
@@ -369,7 +369,7 @@ static ps_code ensure_target(render_ctx *r, int w, int h, int ow, int oh, ps_err
     gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo_g);
     gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, t->tex_normal, 0);
     gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT1, GL_TEXTURE_2D, t->tex_tangent, 0);
-    gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT2, GL_TEXTURE_2D, t->tex_position, 0);
+    gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT2, GL_TEXTURE_2D, t->tex_surface, 0);
     gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT3, GL_TEXTURE_2D, t->tex_uv, 0);
     gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, t->rb_depth);
     const GLenum bufs[] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1, GL_COLOR_ATTACHMENT2, GL_COLOR_ATTACHMENT3};
@@ -898,8 +898,15 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
                                GL_COLOR_ATTACHMENT2, (features & SF_MASK) ? GL_COLOR_ATTACHMENT3 : GL_NONE};
         gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_g);
         gl->DrawBuffers(4, bufs);
-        gl->ClearColor(0, 0, 0, 0);
-        gl->Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+        /* per draw buffer: the surface plane is an integer one, which glClear leaves
+         * undefined; a buffer set to GL_NONE ignores its clear */
+        const GLfloat zero_f[4] = {0, 0, 0, 0}, one = 1;
+        const GLuint zero_u[4] = {0, 0, 0, 0};
+        gl->ClearBufferfv(GL_COLOR, 0, zero_f);
+        gl->ClearBufferfv(GL_COLOR, 1, zero_f);
+        gl->ClearBufferuiv(GL_COLOR, 2, zero_u);
+        gl->ClearBufferfv(GL_COLOR, 3, zero_f);
+        gl->ClearBufferfv(GL_DEPTH, 0, &one);
         gl->UseProgram(r->prog_geom);
         gl->UniformMatrix4fv(r->loc.g_view, 1, GL_FALSE, cam.view);
         gl->UniformMatrix4fv(r->loc.g_proj, 1, GL_FALSE, cam.proj);
@@ -926,8 +933,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         gl->Clear(GL_COLOR_BUFFER_BIT);
         if (need_kappa) {
             gl->UseProgram(r->prog_curv);
-            bind_tex(gl, 0, GL_TEXTURE_2D, r->t.tex_normal, r->loc.k_normal);
-            bind_tex(gl, 1, GL_TEXTURE_2D, r->t.tex_position, r->loc.k_position);
+            bind_tex(gl, 0, GL_TEXTURE_2D, r->t.tex_surface, r->loc.k_surface);
             int stride = (int)lroundf(s->curvature.scale * (float)aa);
             gl->Uniform1i(r->loc.k_stride, stride < 1 ? 1 : stride);
             gl->Uniform1f(r->loc.k_spp, (float)aa);
@@ -957,7 +963,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         gl->Uniform3fv(sp->x, 1, xv);
         bind_tex(gl, 0, GL_TEXTURE_2D, r->t.tex_normal, sp->normal);
         bind_tex(gl, 1, GL_TEXTURE_2D, r->t.tex_tangent, sp->tangent);
-        bind_tex(gl, 2, GL_TEXTURE_2D, r->t.tex_position, sp->position);
+        bind_tex(gl, 2, GL_TEXTURE_2D, r->t.tex_surface, sp->surface);
         bind_tex(gl, 3, GL_TEXTURE_2D, r->t.tex_kappa, sp->kappa);
         bind_tex(gl, 4, GL_TEXTURE_2D_ARRAY, r->tex_ramps, sp->ramps);
         bind_tex(gl, 9, GL_TEXTURE_2D, r->t.tex_uv, sp->uv);

@@ -7,18 +7,30 @@
 // smaller on screen (the paper's automatic level of detail). The derivatives are
 // least-squares slopes over a half-width of u_stride samples (see deriv); one-sided
 // across depth discontinuities and the silhouette, 0 where no neighbour is on the same
-// surface.
-uniform sampler2D u_normal;
-uniform sampler2D u_position;
+// surface. Every tap reads one texel of the surface plane (geometry.frag.glsl): the
+// position and the normal's x and y (snorm16, finer than the normal plane's halves).
+uniform usampler2D u_surface;
 uniform int u_stride;        // samples (curvature.scale * antialias, at least 1)
 uniform float u_samples_per_pixel;  // antialias factor
 
 out float o_kappa;
 
-bool same_surface(vec4 pc, vec4 pn)
+struct Tap { vec3 p; vec2 n; bool on; };
+
+Tap tap(ivec2 q)
 {
-    if (pn.w < 0.5) return false;
-    vec3 d = pn.xyz - pc.xyz;
+    uvec4 s = texelFetch(u_surface, q, 0);
+    Tap t;
+    t.p = uintBitsToFloat(s.xyz);
+    t.n = vec2(float(int(s.w << 16) >> 16), float(int(s.w) >> 16)) / 32767.0;
+    t.on = t.p.z < 0.0;
+    return t;
+}
+
+bool same_surface(Tap c, Tap n)
+{
+    if (!n.on) return false;
+    vec3 d = n.p - c.p;
     return abs(d.z) <= 3.0 * length(d.xy) + 1e-6;
 }
 
@@ -28,9 +40,9 @@ bool same_surface(vec4 pc, vec4 pn)
 // would decouple even and odd samples (a checkerboard in kappa wherever the normal field
 // is only piecewise smooth, as over a tessellated mesh); the fit couples them, and takes
 // the one-sided slope by itself across a discontinuity.
-float deriv(ivec2 c, ivec2 dir, int comp, vec4 pc, vec3 nc)
+float deriv(ivec2 c, ivec2 dir, int comp, Tap tc)
 {
-    ivec2 sz = textureSize(u_normal, 0);
+    ivec2 sz = textureSize(u_surface, 0);
     int taps = min(u_stride, 8);
     float step_ = float(u_stride) / float(taps);
     float num = 0.0, den = 0.0;
@@ -39,10 +51,10 @@ float deriv(ivec2 c, ivec2 dir, int comp, vec4 pc, vec3 nc)
         int k = int(floor(float(j) * step_ + 0.5));
         ivec2 q = c + dir * k;
         if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, sz))) continue;
-        vec4 pq = texelFetch(u_position, q, 0);
-        if (!same_surface(pc, pq)) continue;
+        Tap tq = tap(q);
+        if (!same_surface(tc, tq)) continue;
         float x = float(k) / u_samples_per_pixel;   // output pixels
-        num += x * (texelFetch(u_normal, q, 0)[comp] - nc[comp]);
+        num += x * (tq.n[comp] - tc.n[comp]);
         den += x * x;
     }
     return den > 0.0 ? num / den : 0.0;
@@ -51,8 +63,7 @@ float deriv(ivec2 c, ivec2 dir, int comp, vec4 pc, vec3 nc)
 void main()
 {
     ivec2 c = ivec2(gl_FragCoord.xy);
-    vec4 pc = texelFetch(u_position, c, 0);
-    if (pc.w < 0.5) { o_kappa = 0.0; return; }
-    vec3 nc = texelFetch(u_normal, c, 0).xyz;
-    o_kappa = 0.5 * (deriv(c, ivec2(1, 0), 0, pc, nc) + deriv(c, ivec2(0, 1), 1, pc, nc));
+    Tap tc = tap(c);
+    if (!tc.on) { o_kappa = 0.0; return; }
+    o_kappa = 0.5 * (deriv(c, ivec2(1, 0), 0, tc) + deriv(c, ivec2(0, 1), 1, tc));
 }

@@ -1,6 +1,9 @@
 #version 330 core
 // Geometry pass, fragment stage: the G-buffer. Normals face the viewer (back faces of
-// open meshes are flipped) so every visible point shades like a front face.
+// open meshes are flipped) so every visible point shades like a front face. The surface
+// plane packs what the curvature pass reads at each of its taps into one texel: the
+// view-space position's bits and the normal's x and y as two snorm16, so that a tap costs
+// one fetch instead of two (docs/PERFORMANCE.md).
 in vec3 v_position;
 in vec3 v_normal;
 in vec4 v_tangent;
@@ -8,7 +11,8 @@ in vec2 v_uv;
 
 layout(location = 0) out vec4 o_normal;    // view-space unit normal, a = 1 on the mesh
 layout(location = 1) out vec4 o_tangent;   // view-space mesh tangent (xyz), a = 1 if any
-layout(location = 2) out vec4 o_position;  // view-space position, a = 1 on the mesh
+layout(location = 2) out uvec4 o_surface;  // floatBitsToUint(view-space position) (xyz), snorm16 n.x | n.y << 16 (w);
+                                           // cleared to 0: z = +0.0 off the mesh (z < 0 on it: near > 0)
 layout(location = 3) out vec2 o_uv;        // the mesh's UVs (for masks)
 
 void main()
@@ -29,6 +33,7 @@ void main()
     }
     o_normal = vec4(n, 1.0);
     o_tangent = vec4(t, has_t);
-    o_position = vec4(v_position, 1.0);
+    ivec2 q = ivec2(round(clamp(n.xy, -1.0, 1.0) * 32767.0));
+    o_surface = uvec4(floatBitsToUint(v_position), uint(q.x & 0xffff) | (uint(q.y) << 16));
     o_uv = v_uv;
 }

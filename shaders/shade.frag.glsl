@@ -90,7 +90,7 @@ uniform vec2 u_depth;            // nearest view depth of the bounding sphere, i
 uniform vec2 u_height;           // world y of the bounds' bottom, their height
 uniform sampler2D u_normal;
 uniform sampler2D u_tangent;
-uniform sampler2D u_position;
+uniform usampler2D u_surface;    // the view-space position's bits in xyz (geometry.frag.glsl)
 uniform sampler2D u_kappa;
 uniform sampler2D u_uv;
 uniform sampler2D u_mask0, u_mask1, u_mask2, u_mask3;
@@ -172,13 +172,13 @@ void main()
 {
     ivec2 c = ivec2(gl_FragCoord.xy);
     vec4 bg = vec4(u_background.rgb * u_background.a, u_background.a);
-    vec4 pos = texelFetch(u_position, c, 0);
-    if (pos.w < 0.5) { o_color = finish(bg); return; }
+    vec3 pos = uintBitsToFloat(texelFetch(u_surface, c, 0).xyz);
+    if (!(pos.z < 0.0)) { o_color = finish(bg); return; }   // off the mesh (z = +0.0)
     vec3 n = normalize(texelFetch(u_normal, c, 0).xyz);
     vec4 tm = texelFetch(u_tangent, c, 0);
     vec2 uv = texelFetch(u_uv, c, 0).xy;
     float kappa = texelFetch(u_kappa, c, 0).r;
-    vec3 v = u_orthographic ? vec3(0.0, 0.0, 1.0) : normalize(-pos.xyz);
+    vec3 v = u_orthographic ? vec3(0.0, 0.0, 1.0) : normalize(-pos);
 
     // Meridian tangent: normalize(Y - (Y.n) n), with X at the poles (as shading.c).
     vec3 axis = abs(dot(u_up_view, n)) > 0.9999 ? u_x_view : u_up_view;
@@ -193,20 +193,20 @@ void main()
         bool step_ = L.flags.x != 0;
 #if PS_F_MAPS
         if (L.fc.w > 0.5) {  // some parameter is mapped per pixel
-            alpha = clamp(param(L, 0, alpha, pos.xyz, uv), 0.0, 1.0);
-            tau0 = param(L, 1, tau0, pos.xyz, uv);
-            float f = param(L, 2, L.fc.x, pos.xyz, uv), cc = param(L, 3, L.fc.y, pos.xyz, uv);
+            alpha = clamp(param(L, 0, alpha, pos, uv), 0.0, 1.0);
+            tau0 = param(L, 1, tau0, pos, uv);
+            float f = param(L, 2, L.fc.x, pos, uv), cc = param(L, 3, L.fc.y, pos, uv);
 #if PS_F_PROFILE
             if (L.map0.z != 0 || L.map0.w != 0) profile(f, max(cc, f), beta, gam, step_);
 #endif
-            lambda = clamp(param(L, 4, lambda, pos.xyz, uv), -0.999999, 0.999999);
-            mu = param(L, 5, mu, pos.xyz, uv);
-            chi = param(L, 6, chi, pos.xyz, uv);
-            opacity = clamp(param(L, 7, opacity, pos.xyz, uv), 0.0, 1.0);
+            lambda = clamp(param(L, 4, lambda, pos, uv), -0.999999, 0.999999);
+            mu = param(L, 5, mu, pos, uv);
+            chi = param(L, 6, chi, pos, uv);
+            opacity = clamp(param(L, 7, opacity, pos, uv), 0.0, 1.0);
         }
 #endif
 #if PS_F_POINT
-        vec3 l = L.light.w > 0.5 ? normalize(L.light.xyz - pos.xyz) : normalize(L.light.xyz);
+        vec3 l = L.light.w > 0.5 ? normalize(L.light.xyz - pos) : normalize(L.light.xyz);
 #else
         vec3 l = normalize(L.light.xyz);
 #endif
@@ -271,7 +271,7 @@ void main()
 #endif
 #if PS_F_CMAP
         if (L.fc.z > 0.5 && L.fc.z <= 1.5) {  // colours mapped per pixel: the two ends' ramps
-            K = mix(K, texture(u_ramps, rc + vec3(0.0, 0.0, 1.0)), map_weight(L.cmap.x, L.crange.xy, pos.xyz, uv));
+            K = mix(K, texture(u_ramps, rc + vec3(0.0, 0.0, 1.0)), map_weight(L.cmap.x, L.crange.xy, pos, uv));
         }
 #endif
         float as = I * opacity * K.a;

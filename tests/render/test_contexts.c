@@ -140,6 +140,8 @@ static void check(const char *name)
 WRAP(void, DRAWARRAYS, (GLenum m, GLint f, GLsizei n), (m, f, n))
 WRAP(void, DRAWELEMENTS, (GLenum m, GLsizei n, GLenum t, const void *i), (m, n, t, i))
 WRAP(void, CLEAR, (GLbitfield b), (b))
+WRAP(void, CLEARBUFFERFV, (GLenum b, GLint i, const GLfloat *v), (b, i, v))
+WRAP(void, CLEARBUFFERUIV, (GLenum b, GLint i, const GLuint *v), (b, i, v))
 WRAP(void, READPIXELS, (GLint x, GLint y, GLsizei w, GLsizei h, GLenum f, GLenum t, void *p), (x, y, w, h, f, t, p))
 WRAP(void, BINDFRAMEBUFFER, (GLenum t, GLuint f), (t, f))
 WRAP(void, BINDTEXTURE, (GLenum t, GLuint x), (t, x))
@@ -164,6 +166,8 @@ static void wrap_table(gl_context *c)
     W(DrawArrays, DRAWARRAYS);
     W(DrawElements, DRAWELEMENTS);
     W(Clear, CLEAR);
+    W(ClearBufferfv, CLEARBUFFERFV);
+    W(ClearBufferuiv, CLEARBUFFERUIV);
     W(ReadPixels, READPIXELS);
     W(BindFramebuffer, BINDFRAMEBUFFER);
     W(BindTexture, BINDTEXTURE);

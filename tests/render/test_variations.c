@@ -2,7 +2,8 @@
  * gives the gradient its formula predicts, a facing mapping changes the render between
  * front and back views, a mask localises an effect to its white region, isolines land on
  * the reference's level sets of u, keyframes render as their interpolated constants, the
- * illumination frame turns world lights, and a concave ramp only shows in concavities. */
+ * illumination frame turns world lights, a concave ramp only shows in concavities, and the
+ * curvature pass measures kappa = 1/r on a sphere. */
 #include "testutil.h"
 
 #include <math.h>
@@ -303,13 +304,56 @@ static void test_concave_ramp(void **state)
     free(plain);
 }
 
+/* The curvature pass measures kappa = 1/r for a sphere r output pixels in radius, at
+ * every antialias factor and curvature scale (kappa is per output pixel, MODEL.md):
+ * the orthographic unit sphere fills a 128-pixel frame, r = 64, and a layer lit
+ * everywhere (extent 180: I = 1) with a white main ramp over a black concave one shows
+ * w = (1 + tanh(kappa chi)) / 2 (eq. 6's transition chi = 64: w = 0.881 where kappa is
+ * right). kappa is decoded from each pixel and compared with 1/64. */
+static void test_curvature_is_one_over_radius(void **state)
+{
+    (void)state;
+    const char *fmt = "{\"mesh\": \"builtin:sphere\", \"width\": 128, \"height\": 128, \"antialias\": %d,"
+                      "\"background\": \"#000000\", \"camera\": {\"projection\": \"orthographic\"},"
+                      "\"curvature\": {\"scale\": %g},"
+                      "\"layers\": [{\"extent\": 180, \"transition\": 64, \"color\": \"#ffffff\","
+                      "\"ramp_concave\": [{\"at\": 0, \"color\": \"#000000\"}]}]}";
+    const struct { int aa; double scale; } cases[] = {{1, 1}, {2, 1}, {1, 3}, {2, 2}, {4, 1}};
+    for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
+        char json[640];
+        snprintf(json, sizeof json, fmt, cases[c].aa, cases[c].scale);
+        int w, h;
+        uint8_t *px = render_json(json, NULL, &w, &h);
+        double sum = 0, worst = 0;
+        int n = 0, wx = 0, wy = 0;
+        for (int i = 0; i < w * h; i++) {
+            double X, Y;
+            plane(i % w, i / w, w, h, &X, &Y);
+            /* inside the disc, off the grazing rim where the tessellation shows */
+            if (X * X + Y * Y > 0.9 * 0.9) continue;
+            double wgt = (px[4 * i] + 0.5) / 256.0;
+            double kappa = atanh(2 * wgt - 1) / 64.0;
+            double rel = kappa * 64.0 - 1;
+            if (fabs(rel) > worst) worst = fabs(rel), wx = i % w, wy = i / w;
+            sum += rel;
+            n++;
+        }
+        print_message("  aa %d scale %g: %d pixels, kappa * r - 1: mean %+.4f, worst %.4f at (%d, %d)\n",
+                      cases[c].aa, cases[c].scale, n, sum / n, worst, wx, wy);
+        assert_true(n > 8000);
+        assert_true(fabs(sum / n) < 0.03); /* one 8-bit step is about 0.019 */
+        assert_true(worst < 0.08);
+        free(px);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_depth_gradient),        cmocka_unit_test(test_facing_front_and_back),
         cmocka_unit_test(test_mask_localises),        cmocka_unit_test(test_isolines_on_level_sets),
         cmocka_unit_test(test_keys_render_as_constants), cmocka_unit_test(test_illumination_frame),
-        cmocka_unit_test(test_concave_ramp),
+        cmocka_unit_test(test_concave_ramp),          cmocka_unit_test(test_curvature_is_one_over_radius),
     };
     return cmocka_run_group_tests_name("variations_render", tests, setup, teardown);
 }
