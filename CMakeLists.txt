@@ -92,7 +92,7 @@ target_link_libraries(ps_core PUBLIC ps_mesh ps_glad PkgConfig::EGL PkgConfig::J
 
 # --- the primshade executable (CLI and daemon)
 file(GLOB PS_SERVER_SRC CONFIGURE_DEPENDS server/*.c)
-list(REMOVE_ITEM PS_SERVER_SRC ${CMAKE_SOURCE_DIR}/server/import_main.c)
+list(REMOVE_ITEM PS_SERVER_SRC ${CMAKE_SOURCE_DIR}/server/import_main.c ${CMAKE_SOURCE_DIR}/server/render_main.c)
 add_executable(primshade ${PS_SERVER_SRC} ${PS_PRESETS_C})
 target_compile_options(primshade PRIVATE ${PS_C_WARNINGS})
 target_compile_definitions(primshade PRIVATE PS_VERSION="${PROJECT_VERSION}"
@@ -107,6 +107,16 @@ target_link_libraries(primshade-import PRIVATE ps_mesh)
 target_link_options(primshade-import PRIVATE -Wl,--as-needed)
 set_target_properties(primshade-import PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 add_dependencies(primshade primshade-import)
+# primshade-render: the render process the daemon runs per worker (server/render_main.c,
+# server/rproc_child.c); beside primshade too. --as-needed: GL, jansson and libc, not
+# OpenImageIO, assimp, libmicrohttpd or curl.
+add_executable(primshade-render server/render_main.c server/rproc_child.c)
+target_compile_options(primshade-render PRIVATE ${PS_C_WARNINGS})
+target_include_directories(primshade-render PRIVATE ${CMAKE_SOURCE_DIR}/server)
+target_link_libraries(primshade-render PRIVATE ps_core)
+target_link_options(primshade-render PRIVATE -Wl,--as-needed)
+set_target_properties(primshade-render PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+add_dependencies(primshade primshade-render)
 
 if(PRIMSHADE_TESTS)
   enable_testing()

@@ -5,9 +5,12 @@
 #                                 until /readyz answers 200, sets PS_PID and PS_URL; the binary
 #                                 is PS_BIN when set, else PRIMSHADE
 # ps_daemon_stop                  SIGTERM, then waits for it
-# ps_rss_kb PID / ps_hwm_kb PID   resident set / its peak, in KiB, from /proc
-# ps_hwm_reset PID                resets the peak (clear_refs 5) so that each phase has its own
-# ps_rss_top PID N                the N mappings holding the most resident memory
+# ps_tree PID                     PID and its children (the daemon's render processes)
+# ps_rss_kb PID / ps_hwm_kb PID   resident set / its peak, in KiB, from /proc, summed over
+#                                 ps_tree (pages shared between them counted in each)
+# ps_pss_kb PID                   proportional set (shared pages divided), summed over ps_tree
+# ps_hwm_reset PID                resets the peaks (clear_refs 5) so that each phase has its own
+# ps_rss_top PID N                the N mappings holding the most resident memory (over ps_tree)
 # ps_machine                      one line: CPU model, cores, memory, kernel
 : "${PRIMSHADE:=$PS_ROOT/build-bench/primshade}"
 
@@ -42,15 +45,24 @@ ps_daemon_stop() {
     PS_PID=
 }
 
-ps_rss_kb() { awk '/^VmRSS:/ { print $2 }' "/proc/$1/status"; }
-ps_hwm_kb() { awk '/^VmHWM:/ { print $2 }' "/proc/$1/status"; }
-ps_hwm_reset() { echo 5 > "/proc/$1/clear_refs" 2>/dev/null || true; }
+ps_tree() { echo "$1"; pgrep -P "$1" 2> /dev/null || true; }
+ps_sum_status() { # FIELD PID
+    for _p in $(ps_tree "$2"); do awk -v f="$1:" '$1 == f { print $2 }' "/proc/$_p/status" 2> /dev/null; done |
+        awk '{ s += $1 } END { print s + 0 }'
+}
+ps_rss_kb() { ps_sum_status VmRSS "$1"; }
+ps_hwm_kb() { ps_sum_status VmHWM "$1"; }
+ps_pss_kb() {
+    for _p in $(ps_tree "$1"); do awk '$1 == "Pss:" { print $2 }' "/proc/$_p/smaps_rollup" 2> /dev/null; done |
+        awk '{ s += $1 } END { print s + 0 }'
+}
+ps_hwm_reset() { for _p in $(ps_tree "$1"); do echo 5 > "/proc/$_p/clear_refs" 2> /dev/null || true; done; }
 
 ps_rss_top() {
-    awk -v n="$2" '
+    for _p in $(ps_tree "$1"); do cat "/proc/$_p/smaps" 2> /dev/null; done | awk -v n="$2" '
         /^[0-9a-f]+-[0-9a-f]+ / { name = (NF >= 6 ? $6 : "[anonymous]"); sub(/.*\//, "", name); next }
         /^Rss:/ { rss[name] += $2 }
-        END { for (k in rss) printf "%d %s\n", rss[k], k }' "/proc/$1/smaps" |
+        END { for (k in rss) printf "%d %s\n", rss[k], k }' |
         sort -rn | head -n "$2" | awk '{ printf "%s %.1f MiB; ", $2, $1 / 1024 } END { print "" }'
 }
 

@@ -533,6 +533,13 @@ void render_forget_mesh(render_ctx *r, const char *key)
         }
 }
 
+bool render_mesh_resident(const render_ctx *r, const char *mesh_key)
+{
+    for (int i = 0; i < r->nmeshes; i++)
+        if (!strcmp(r->meshes[i].key, mesh_key)) return true;
+    return false;
+}
+
 size_t render_mesh_cache_bytes(const render_ctx *r)
 {
     return r->mesh_bytes;

@@ -23,6 +23,7 @@
 #ifndef PS_RENDER_H
 #define PS_RENDER_H
 
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -74,6 +75,11 @@ ps_code render_frame(render_ctx *r, const style *s, const mesh *m, const char *m
 
 /* Drops the cached GPU copy of mesh_key, if any (after a mesh is deleted). */
 void render_forget_mesh(render_ctx *r, const char *mesh_key);
+
+/* Whether mesh_key is in the GPU cache: if so, the next render_frame with that key reads
+ * only m's counts, bounds, centre and radius (its arrays may be NULL), as long as nothing
+ * is forgotten or uploaded on r in between. */
+bool render_mesh_resident(const render_ctx *r, const char *mesh_key);
 
 /* Bytes of GPU memory held by the mesh cache. */
 size_t render_mesh_cache_bytes(const render_ctx *r);

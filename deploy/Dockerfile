@@ -59,12 +59,12 @@ RUN groupadd --system --gid 10001 primshade \
  && chown primshade:primshade /var/lib/primshade \
  && chmod 0750 /var/lib/primshade
 
-COPY --from=build /src/build/primshade /src/build/primshade-import /usr/local/bin/
+COPY --from=build /src/build/primshade /src/build/primshade-import /src/build/primshade-render /usr/local/bin/
 COPY --from=build /src/web /usr/local/share/primshade/web
 # Fails the build here, not at start-up, when a linked library is missing; OSMesa is only
 # dlopen()ed, so look for it by name.
 RUN primshade --version && ldconfig -p | grep -q 'libOSMesa\.so\.8' \
- && test -x /usr/local/bin/primshade-import
+ && test -x /usr/local/bin/primshade-import && test -x /usr/local/bin/primshade-render
 
 # Every flag of `primshade serve` also reads PRIMSHADE_<FLAG>; override with `docker run -e`.
 #   XDG_CACHE_HOME: Mesa's and NVIDIA's shader caches go to /tmp, not into the mesh store

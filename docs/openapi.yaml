@@ -414,4 +414,5 @@ components:
               version: {type: string}
               frames: {type: integer}
               rebuilds: {type: integer}
+              pid: {type: integer, description: "the process id of its render process (absent with --no-render-processes)"}
               error: {type: string}

@@ -280,6 +280,7 @@ static void h_readyz(http_req *r)
         json_t *w = json_pack("{s:i,s:s,s:s,s:s,s:s,s:I,s:i}", "id", i, "state", pool_state_name(info[i].state),
                               "backend", info[i].backend, "renderer", info[i].renderer, "version", info[i].version,
                               "frames", (json_int_t)info[i].frames, "rebuilds", info[i].rebuilds);
+        if (info[i].pid > 0) json_object_set_new(w, "pid", json_integer(info[i].pid)); /* its render process */
         if (info[i].error[0] && info[i].state != POOL_READY) {
             json_t *e = json_string(info[i].error);
             if (e) json_object_set_new(w, "error", e);

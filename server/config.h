@@ -64,7 +64,11 @@
     X(INT, retry_after, 1, 0, 3600, "Retry-After seconds sent with 503")                            \
     X(INT, png_level, 1, 0, 9, "PNG zlib level (0 stores, 1 is fastest)")                          \
     X(INT, jpeg_quality, 90, 1, 100, "JPEG quality")                                                \
-    X(INT, llvmpipe_threads, 0, 0, 64, "LP_NUM_THREADS for software rendering; 0 leaves Mesa's default") \
+    X(BOOL, render_processes, true, 0, 1,                                                           \
+      "each worker's GL context in a child process of its own (a driver crash or hang costs one frame and a restart, not the daemon); --no-render-processes: threads of the daemon") \
+    X(INT, render_timeout, 120, 1, 3600, "render processes: seconds one frame may take before its process is killed and restarted") \
+    X(INT, llvmpipe_threads, 0, 0, 64,                                                              \
+      "LP_NUM_THREADS for software rendering; 0: cores / workers per render process, Mesa's default (one per core) without them") \
     X(BOOL, access_log, true, 0, 1, "one line per request on stderr (method, path, status, bytes, ms)")  \
     X(INT, test_fail_gl_every, 0, 0, 1000000,                                                       \
       "testing only: every Nth frame of a worker fails as a lost GL context (0: never)")           \

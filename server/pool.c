@@ -2,6 +2,7 @@
  * threads. See pool.h. */
 #include "pool.h"
 #include "maskref.h"
+#include "rproc.h"
 
 #include <errno.h>
 #include <pthread.h>
@@ -14,6 +15,14 @@ typedef struct forget_item {
     struct forget_item *next;
     char key[256];
 } forget_item;
+
+/* What a worker renders with: its own context in the daemon (gl, r), or a render
+ * process (proc) holding one (desc.processes). */
+typedef struct renderer {
+    gl_context *gl;
+    render_ctx *r;
+    rproc *proc;
+} renderer;
 
 typedef struct worker {
     pool *p;
@@ -55,44 +64,63 @@ const char *pool_state_name(pool_worker_state s)
     return (unsigned)s < sizeof names / sizeof names[0] ? names[s] : "unknown";
 }
 
-/* Opens the context and the renderer; on failure fills why. */
-static bool open_gl(worker *w, gl_context **gl, render_ctx **r, char *why, size_t n)
+/* Opens the context and the renderer (here, or in a render process); on failure fills why. */
+static bool open_gl(worker *w, renderer *rd, char *why, size_t n)
 {
+    const pool_desc *d = &w->p->desc;
     ps_error err = {0};
-    if (w->index == 0 && w->opens_failed < w->p->desc.fail_gl_open) {
+    if (w->index == 0 && w->opens_failed < d->fail_gl_open) {
         w->opens_failed++;
         snprintf(why, n, "cannot create a GL context (simulated for testing: %d of %d)", w->opens_failed,
-                 w->p->desc.fail_gl_open);
+                 d->fail_gl_open);
         return false;
     }
-    *gl = gl_backend_open(&w->p->desc.backend, &err);
-    if (!*gl) {
-        snprintf(why, n, "%s", err.message);
-        return false;
-    }
-    *r = render_create(*gl, &w->p->desc.render, &err);
-    if (!*r) {
-        snprintf(why, n, "%s", err.message);
-        gl_backend_close(*gl);
-        *gl = NULL;
-        return false;
+    rproc_info ri = {0};
+    if (d->processes) {
+        rproc_desc pd = {.backend = d->backend, .render = d->render, .frame_timeout_s = d->frame_timeout_s};
+        rd->proc = rproc_open(&pd, &ri, why, n);
+        if (!rd->proc) return false;
+    } else {
+        rd->gl = gl_backend_open(&d->backend, &err);
+        if (!rd->gl) {
+            snprintf(why, n, "%s", err.message);
+            return false;
+        }
+        rd->r = render_create(rd->gl, &d->render, &err);
+        if (!rd->r) {
+            snprintf(why, n, "%s", err.message);
+            gl_backend_close(rd->gl);
+            rd->gl = NULL;
+            return false;
+        }
+        snprintf(ri.backend, sizeof ri.backend, "%s", gl_backend_name(rd->gl));
+        snprintf(ri.renderer, sizeof ri.renderer, "%s", gl_backend_renderer(rd->gl));
+        snprintf(ri.version, sizeof ri.version, "%s", gl_backend_version(rd->gl));
     }
     pthread_mutex_lock(&w->p->lock);
-    snprintf(w->info.backend, sizeof w->info.backend, "%s", gl_backend_name(*gl));
-    snprintf(w->info.renderer, sizeof w->info.renderer, "%s", gl_backend_renderer(*gl));
-    snprintf(w->info.version, sizeof w->info.version, "%s", gl_backend_version(*gl));
+    snprintf(w->info.backend, sizeof w->info.backend, "%s", ri.backend);
+    snprintf(w->info.renderer, sizeof w->info.renderer, "%s", ri.renderer);
+    snprintf(w->info.version, sizeof w->info.version, "%s", ri.version);
+    w->info.pid = (int)ri.pid;
     w->info.error[0] = '\0';
     w->info.state = POOL_READY;
     pthread_mutex_unlock(&w->p->lock);
     return true;
 }
 
-static void close_gl(gl_context **gl, render_ctx **r)
+static void close_gl(renderer *rd)
 {
-    render_destroy(*r);
-    gl_backend_close(*gl);
-    *r = NULL;
-    *gl = NULL;
+    rproc_close(rd->proc);
+    if (rd->r) render_destroy(rd->r);
+    if (rd->gl) gl_backend_close(rd->gl);
+    *rd = (renderer){0};
+}
+
+static ps_code draw(renderer *rd, const style *s, const mesh *m, const char *key, const render_options *ro,
+                    uint8_t **out, render_timing *t, ps_error *err)
+{
+    if (rd->proc) return rproc_frame(rd->proc, s, m, key, ro, out, t, err);
+    return render_frame(rd->r, s, m, key, ro, out, t, err);
 }
 
 static void finish_job(pool *p, pool_job *job)
@@ -121,7 +149,7 @@ static void to_encoder(pool *p, pool_job *job)
 
 /* Opens the worker's context again and again, backing off (1, 2, 4 ... 30 s) while that
  * fails, with why in its state; false when the pool stops first. */
-static bool reopen_gl(worker *w, gl_context **gl, render_ctx **r, char *why, size_t n, const char *what)
+static bool reopen_gl(worker *w, renderer *rd, char *why, size_t n, const char *what)
 {
     pool *p = w->p;
     int delay = 0;
@@ -138,20 +166,39 @@ static bool reopen_gl(worker *w, gl_context **gl, render_ctx **r, char *why, siz
         bool give_up = p->stopping;
         pthread_mutex_unlock(&p->lock);
         if (give_up) return false;
-    } while (!open_gl(w, gl, r, why, n));
+    } while (!open_gl(w, rd, why, n));
     fprintf(stderr, "primshade: worker %d: context %s (%s)\n", w->index, !strcmp(what, "open") ? "opened" : "rebuilt",
             w->info.backend);
     return true;
+}
+
+/* Throws the worker's renderer away (cause: why, for its state and the log) and builds
+ * another, backing off while that fails; false when the pool stops first. */
+static bool rebuild(worker *w, renderer *rd, const char *cause)
+{
+    pool *p = w->p;
+    char why[320];
+    pthread_mutex_lock(&p->lock);
+    w->info.state = POOL_REBUILDING;
+    w->info.rebuilds++;
+    snprintf(w->info.error, sizeof w->info.error, "%.300s", cause);
+    pthread_mutex_unlock(&p->lock);
+    fprintf(stderr, "primshade: worker %d: %s; rebuilding its context\n", w->index, cause);
+    close_gl(rd);
+    if (open_gl(w, rd, why, sizeof why)) {
+        fprintf(stderr, "primshade: worker %d: context rebuilt (%s)\n", w->index, w->info.backend);
+        return true;
+    }
+    return reopen_gl(w, rd, why, sizeof why, "rebuild");
 }
 
 static void *worker_main(void *arg)
 {
     worker *w = arg;
     pool *p = w->p;
-    gl_context *gl = NULL;
-    render_ctx *r = NULL;
+    renderer rd = {0};
     char why[320];
-    if (!open_gl(w, &gl, &r, why, sizeof why)) {
+    if (!open_gl(w, &rd, why, sizeof why)) {
         /* Reported as failed meanwhile. When every worker fails at start the daemon exits
          * (nothing can render: a missing driver, not a transient fault); while another
          * one serves, this one keeps trying. */
@@ -159,7 +206,7 @@ static void *worker_main(void *arg)
         w->info.state = POOL_FAILED;
         snprintf(w->info.error, sizeof w->info.error, "%s", why);
         pthread_mutex_unlock(&p->lock);
-        if (!reopen_gl(w, &gl, &r, why, sizeof why, "open")) goto out;
+        if (!reopen_gl(w, &rd, why, sizeof why, "open")) goto out;
     }
 
     for (;;) {
@@ -177,13 +224,26 @@ static void *worker_main(void *arg)
         pthread_mutex_unlock(&p->lock);
         while (forget) {
             forget_item *next = forget->next;
-            if (r) render_forget_mesh(r, forget->key);
+            if (rd.proc) rproc_forget_mesh(rd.proc, forget->key);
+            else if (rd.r) render_forget_mesh(rd.r, forget->key);
             free(forget);
             forget = next;
         }
         if (stop) break;
         if (!job) continue;
 
+        /* A render process that ended while idle (killed, say) is replaced before the job
+         * is given to it, so that the job does not pay for it. */
+        char how[96];
+        if (rd.proc && !rproc_alive(rd.proc, how, sizeof how)) {
+            char cause[160];
+            snprintf(cause, sizeof cause, "its render process ended while idle (%s)", how);
+            if (!rebuild(w, &rd, cause)) {
+                ps_error_set(&job->err, PS_ERR_GL, NULL, "%s", cause);
+                to_encoder(p, job);
+                goto out;
+            }
+        }
         double t0 = now_ms();
         job->queue_ms = t0 - job->t_submit;
         job->worker = w->index;
@@ -201,11 +261,11 @@ static void *worker_main(void *arg)
                 for (int f = 0; rc == PS_OK && f < job->frames; f++) {
                     render_timing ft = {0};
                     job->style.time = job->t0 + (float)f * job->dt;
-                    rc = render_frame(r, &job->style, m, job->mesh_key, &ro, &job->frame_pixels[f], &ft, &job->err);
+                    rc = draw(&rd, &job->style, m, job->mesh_key, &ro, &job->frame_pixels[f], &ft, &job->err);
                     timing.readback_ms += ft.readback_ms;
                 }
             } else if (rc == PS_OK) {
-                rc = render_frame(r, &job->style, m, job->mesh_key, &ro, &job->pixels, &timing, &job->err);
+                rc = draw(&rd, &job->style, m, job->mesh_key, &ro, &job->pixels, &timing, &job->err);
             }
             maskref_free(&masks);
             meshcache_release(p->desc.meshes, m);
@@ -223,26 +283,17 @@ static void *worker_main(void *arg)
             if (rc == PS_ERR_GL) {
                 /* The context may be unusable: throw it away and build a new one, backing
                  * off while that fails. The job itself fails (the client may retry). */
-                pthread_mutex_lock(&p->lock);
-                w->info.state = POOL_REBUILDING;
-                w->info.rebuilds++;
-                snprintf(w->info.error, sizeof w->info.error, "%s", job->err.message);
-                pthread_mutex_unlock(&p->lock);
-                fprintf(stderr, "primshade: worker %d: GL failure (%s); rebuilding its context\n", w->index,
-                        job->err.message);
+                char cause[400];
+                snprintf(cause, sizeof cause, "GL failure (%s)", job->err.message);
                 to_encoder(p, job);
-                close_gl(&gl, &r);
-                if (open_gl(w, &gl, &r, why, sizeof why))
-                    fprintf(stderr, "primshade: worker %d: context rebuilt (%s)\n", w->index, w->info.backend);
-                else if (!reopen_gl(w, &gl, &r, why, sizeof why, "rebuild"))
-                    goto out;
+                if (!rebuild(w, &rd, cause)) goto out;
                 continue;
             }
         }
         to_encoder(p, job);
     }
 out:
-    close_gl(&gl, &r);
+    close_gl(&rd);
     pthread_mutex_lock(&p->lock);
     w->info.state = POOL_STOPPED;
     pthread_mutex_unlock(&p->lock);

@@ -1,7 +1,8 @@
 /* pool.h — the render workers, their bounded queue, and the encoder threads.
  *
  * N workers each own one GL context and one render_ctx for their whole life (programs
- * compiled once, meshes resident per context). A job goes: bounded queue -> a worker
+ * compiled once, meshes resident per context): in a render process of the worker's own
+ * (desc.processes, the daemon's default: rproc.h), or on the worker's thread. A job goes: bounded queue -> a worker
  * (mesh from the shared meshcache, render_frame, readback) -> the encoder queue -> an
  * encoder thread (image_encode) -> the job's done callback, on the encoder thread. A
  * worker hands its pixels over and takes the next job at once, so encoding one request
@@ -13,7 +14,11 @@
  * meanwhile it counts as not ready. A worker that cannot open its context at start is
  * POOL_FAILED and keeps trying with the same back-off (the daemon exits when all fail).
  *
- * Does: run jobs. Does NOT: parse HTTP or JSON, or call GL itself (render.h does).
+ * A render process that dies or hangs fails its frame with PS_ERR_GL, and is rebuilt
+ * like a lost context.
+ *
+ * Does: run jobs. Does NOT: parse HTTP or JSON, or call GL itself (render.h does, here
+ * or in the render processes).
  */
 #ifndef PS_POOL_H
 #define PS_POOL_H
@@ -70,6 +75,9 @@ typedef struct pool_desc {
     meshcache *meshes;            /* required */
     const char *mask_dir;         /* where mask images are looked up (the mesh library) */
     metrics *metrics;             /* may be NULL */
+    bool processes;               /* each worker's context in a render process (rproc.h) */
+    int frame_timeout_s;          /* processes: seconds a frame may take before the render
+                                     process is killed; 0: 120 */
     int fail_gl_every;            /* testing: every Nth frame of a worker fails as if its
                                      context were lost (0: never) */
     int fail_gl_open;             /* testing: worker 0's first N attempts to open a context fail
@@ -89,6 +97,7 @@ typedef struct pool_worker_info {
     char backend[32], renderer[128], version[128];
     char error[320];              /* why it is not ready, when it is not */
     unsigned long long frames;    /* frames rendered */
+    int pid;                      /* its render process, 0 when it renders in the daemon */
     int rebuilds;
 } pool_worker_info;
 

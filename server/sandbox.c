@@ -75,7 +75,7 @@ static void wire_token(char *buf, size_t n)
 #define SANDBOX_ON_VALGRIND() 0
 #endif
 
-static const char *self_exe(char *buf, size_t n)
+const char *sandbox_self_exe(char *buf, size_t n)
 {
     if (SANDBOX_ON_VALGRIND()) {
         ssize_t len = readlink("/proc/self/exe", buf, n - 1);
@@ -95,24 +95,26 @@ static const char *self_exe(char *buf, size_t n)
 static pthread_once_t importer_once = PTHREAD_ONCE_INIT;
 static char importer_path[PATH_MAX];
 
-static void find_importer(void)
+bool sandbox_sibling(const char *name, char *out, size_t n)
 {
     char self[PATH_MAX];
     ssize_t len = readlink("/proc/self/exe", self, sizeof self - 1);
-    if (len <= 0) return;
+    if (len <= 0) return false;
     self[len] = '\0';
     char *slash = strrchr(self, '/');
-    if (!slash) return;
+    if (!slash) return false;
     slash[1] = '\0';
-    static const char name[] = "primshade-import";
-    size_t dir_len = strlen(self);
-    if (dir_len + sizeof name > sizeof importer_path) return;
-    char path[sizeof importer_path];
-    memcpy(path, self, dir_len);
-    memcpy(path + dir_len, name, sizeof name);
+    char path[PATH_MAX];
+    if ((size_t)snprintf(path, sizeof path, "%s%s", self, name) >= sizeof path || strlen(path) >= n) return false;
     struct stat st;
-    if (stat(path, &st) == 0 && S_ISREG(st.st_mode) && access(path, X_OK) == 0)
-        memcpy(importer_path, path, sizeof path);
+    if (stat(path, &st) != 0 || !S_ISREG(st.st_mode) || access(path, X_OK) != 0) return false;
+    memcpy(out, path, strlen(path) + 1);
+    return true;
+}
+
+static void find_importer(void)
+{
+    if (!sandbox_sibling("primshade-import", importer_path, sizeof importer_path)) importer_path[0] = '\0';
 }
 
 const char *sandbox_importer(void)
@@ -293,7 +295,7 @@ mesh *sandbox_import(const char *path, const char *hint, sandbox_mode mode, cons
         /* another build's importer: the running binary imports instead */
     }
     char exe[PATH_MAX];
-    return import_with(self_exe(exe, sizeof exe), 0, path, hint, mode, desc, &refused, err);
+    return import_with(sandbox_self_exe(exe, sizeof exe), 0, path, hint, mode, desc, &refused, err);
 }
 
 static mesh *import_with(const char *exe, int use_helper, const char *path, const char *hint, sandbox_mode mode,

@@ -51,6 +51,14 @@ bool sandbox_memory_limited(void);
  * binary, or NULL when it is absent (the running binary is run instead). */
 const char *sandbox_importer(void);
 
+/* The path to spawn to run this binary again: "/proc/self/exe" (the running inode, even
+ * after an upgrade replaced the file), or under valgrind the client's own path (buf).
+ * Also used for the render processes (rproc.c). */
+const char *sandbox_self_exe(char *buf, size_t n);
+
+/* Whether an executable file name sits beside the running binary; its path in out. */
+bool sandbox_sibling(const char *name, char *out, size_t n);
+
 /* The child's side, in both binaries: `primshade-import --import-child TOKEN MODE PATH
  * HINT MEM CPU MAXV MAXT` or `primshade serve --import-child ...`, argv[0] being
  * "--import-child". TOKEN names the wire format; a child of another build exits 86

@@ -23,6 +23,7 @@
 #include "config.h"
 #include "http.h"
 #include "sandbox.h"
+#include "rproc.h"
 
 static void usage(FILE *f)
 {
@@ -56,6 +57,7 @@ static bool drain(http_server *h, double seconds)
 int serve_main(int argc, char **argv)
 {
     if (argc >= 2 && !strcmp(argv[1], "--import-child")) return sandbox_child_main(argc - 1, argv + 1);
+    if (argc >= 2 && !strcmp(argv[1], "--render-child")) return rproc_child_main(argc - 1, argv + 1);
 
     static config cfg;
     config_defaults(&cfg);
@@ -90,10 +92,17 @@ int serve_main(int argc, char **argv)
         fprintf(stderr, "primshade serve: --backend: expected auto, egl or osmesa, got \"%s\"\n", cfg.backend);
         return 2;
     }
-    /* llvmpipe reads LP_NUM_THREADS when a context is created, so it is set before any. */
-    if (cfg.llvmpipe_threads > 0 && !getenv("LP_NUM_THREADS")) {
-        char n[16];
-        snprintf(n, sizeof n, "%ld", cfg.llvmpipe_threads);
+    /* llvmpipe reads LP_NUM_THREADS when a context is created, so it is set before any
+     * (the render processes inherit it). Render processes each have their own llvmpipe
+     * screen, so by default they share the cores out: cores / workers threads each. */
+    long lp_threads = cfg.llvmpipe_threads;
+    if (lp_threads == 0 && cfg.render_processes) {
+        long cores = sysconf(_SC_NPROCESSORS_ONLN), workers = cfg.workers > 0 ? cfg.workers : 2;
+        lp_threads = cores > workers ? cores / workers : 1;
+    }
+    if (lp_threads > 0 && !getenv("LP_NUM_THREADS")) {
+        char n[24];
+        snprintf(n, sizeof n, "%ld", lp_threads);
         setenv("LP_NUM_THREADS", n, 1);
     }
 
@@ -149,7 +158,9 @@ int serve_main(int argc, char **argv)
     pool_desc pd = {.workers = (int)cfg.workers, .encoders = (int)cfg.encoders, .queue = (int)cfg.queue,
                     .backend = {.kind = kind, .prefer_software = cfg.software},
                     .render = {.mesh_cache_bytes = (size_t)cfg.gpu_mesh_cache_bytes},
-                    .meshes = a.meshes, .mask_dir = a.meshref.mesh_dir, .metrics = a.metrics, .fail_gl_every = (int)cfg.test_fail_gl_every,
+                    .meshes = a.meshes, .mask_dir = a.meshref.mesh_dir, .metrics = a.metrics,
+                    .processes = cfg.render_processes, .frame_timeout_s = (int)cfg.render_timeout,
+                    .fail_gl_every = (int)cfg.test_fail_gl_every,
                     .fail_gl_open = (int)cfg.test_fail_gl_open};
     a.pool = pool_create(&pd, &err);
     if (!a.pool) {

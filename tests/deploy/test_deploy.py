@@ -442,10 +442,12 @@ class Dockerfile(unittest.TestCase):
         self.assertTrue(copied, "the runtime stage must copy from the build stage")
         for a in copied:
             self.assertIn(re.search(r"--from=(\S+)", a).group(1), names)
-        # the daemon and its importer, side by side (server/sandbox.c looks beside the binary)
+        # the daemon, its importer and its render process, side by side (server/sandbox.c
+        # and server/rproc.c look beside the binary)
         to_bin = [a.split()[1:-1] for a in copied if a.split()[-1] == "/usr/local/bin/"]
         self.assertEqual(len(to_bin), 1, copied)
-        self.assertEqual(sorted(os.path.basename(p) for p in to_bin[0]), ["primshade", "primshade-import"])
+        self.assertEqual(sorted(os.path.basename(p) for p in to_bin[0]),
+                         ["primshade", "primshade-import", "primshade-render"])
         self.assertTrue(any(a.split()[-1] == "/usr/local/share/primshade/web" for a in copied))
         # The build tools stay in the build stage.
         self.assertNotIn("build-essential", apt_installed(self.runtime))

@@ -1,0 +1,151 @@
+"""Render processes: each worker's GL context lives in a child process (primshade-render),
+so that a driver crash or hang costs one frame and a restart, never the daemon; they
+render the same bytes as contexts inside the daemon, and they end with it."""
+import os
+import signal
+import sys
+import threading
+import time
+import unittest
+
+sys.path.insert(0, os.path.dirname(__file__))
+from psdaemon import Daemon, decode_png, small_style  # noqa: E402
+
+
+def alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie is not alive either (its parent reaps it), once its threads are gone too: the
+    # leader of a multi-threaded process shows Z while the others are still exiting, and
+    # only then can it be reaped (llvmpipe's threads)
+    try:
+        with open("/proc/%d/status" % pid) as f:
+            status = dict(line.split(":", 1) for line in f.read().splitlines() if ":" in line)
+    except FileNotFoundError:
+        return False
+    return not (status["State"].strip().startswith("Z") and int(status["Threads"]) <= 1)
+
+
+def workers(d):
+    return d.get("/readyz").json()["workers"]
+
+
+def wait_worker(d, index, pred, timeout=30):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        w = workers(d)[index]
+        if pred(w):
+            return w
+        time.sleep(0.02)
+    raise AssertionError("worker %d never reached the state wanted: %r\n%s" % (index, w, d.log()))
+
+
+def exe_of(pid):
+    return os.path.basename(os.readlink("/proc/%d/exe" % pid))
+
+
+class RenderProcesses(unittest.TestCase):
+    def test_each_worker_has_its_own_render_process(self):
+        with Daemon("--workers", "2") as d:
+            ws = [wait_worker(d, i, lambda w: w["state"] == "ready" and w.get("pid")) for i in range(2)]
+            pids = [w["pid"] for w in ws]
+            self.assertEqual(len(set(pids)), 2)
+            for pid in pids:
+                self.assertNotEqual(pid, d.proc.pid)
+                self.assertTrue(alive(pid))
+                with open("/proc/%d/stat" % pid) as f:
+                    ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+                self.assertEqual(ppid, d.proc.pid, "a render process is the daemon's child")
+                self.assertEqual(exe_of(pid), "primshade-render")
+            r = d.render(small_style(width=40, height=30))
+            self.assertEqual(r.status, 200)
+            self.assertFalse(decode_png(r.body).is_blank())
+
+    def test_same_pixels_as_contexts_in_the_daemon(self):
+        style = small_style(width=96, height=64, antialias=2, mesh="builtin:knot")
+        with Daemon("--workers", "1", "--cache-bytes", "0") as a:
+            ra = a.render(style)
+        with Daemon("--workers", "1", "--cache-bytes", "0", "--no-render-processes") as b:
+            self.assertNotIn("pid", workers(b)[0])
+            rb = b.render(style)
+        self.assertEqual((ra.status, rb.status), (200, 200))
+        self.assertEqual(decode_png(ra.body).max_difference(decode_png(rb.body)), 0)
+
+    def test_a_crash_while_idle_costs_no_request(self):
+        with Daemon("--workers", "1", "--cache-bytes", "0") as d:
+            self.assertEqual(d.render(small_style(width=20, height=20)).status, 200)
+            old = wait_worker(d, 0, lambda w: w.get("pid"))["pid"]
+            os.kill(old, signal.SIGSEGV)
+            deadline = time.time() + 10
+            while alive(old) and time.time() < deadline:
+                time.sleep(0.01)
+            for i in range(3):  # the next request finds it gone, restarts it, and renders
+                r = d.render(small_style(width=21 + i, height=20))
+                self.assertEqual(r.status, 200, r)
+                self.assertFalse(decode_png(r.body).is_blank())
+            w = workers(d)[0]
+            self.assertEqual((w["state"], w["rebuilds"]), ("ready", 1))
+            self.assertNotEqual(w["pid"], old)
+            self.assertIn("its render process ended while idle (signal 11", d.log())
+            self.assertEqual(d.get("/healthz").status, 200)
+
+    def test_a_crash_in_a_frame_fails_that_frame_only(self):
+        # the render process is killed while it draws a frame far larger than the others
+        with Daemon("--workers", "1", "--cache-bytes", "0") as d:
+            self.assertEqual(d.render(small_style(width=16, height=16)).status, 200)
+            pid = wait_worker(d, 0, lambda w: w.get("pid"))["pid"]
+            result = {}
+
+            def big():
+                result["r"] = d.render(small_style(width=1024, height=1024, antialias=4, mesh="builtin:knot"))
+
+            t = threading.Thread(target=big)
+            t.start()
+            time.sleep(0.3)  # in the frame: it takes seconds on llvmpipe
+            os.kill(pid, signal.SIGKILL)
+            t.join(60)
+            r = result["r"]
+            self.assertEqual(r.status, 503, r)
+            self.assertEqual(r.json()["error"]["code"], "gl")
+            self.assertIn("render process ended (signal 9", r.json()["error"]["message"])
+            w = wait_worker(d, 0, lambda w: w["state"] == "ready" and w["rebuilds"] == 1)
+            self.assertNotEqual(w["pid"], pid)
+            r = d.render(small_style(width=17, height=16))
+            self.assertEqual(r.status, 200)
+            self.assertFalse(decode_png(r.body).is_blank())
+
+    def test_a_hung_render_process_is_stopped_at_the_timeout(self):
+        with Daemon("--workers", "1", "--cache-bytes", "0", "--render-timeout", "1") as d:
+            self.assertEqual(d.render(small_style(width=16, height=16)).status, 200)
+            pid = wait_worker(d, 0, lambda w: w.get("pid"))["pid"]
+            os.kill(pid, signal.SIGSTOP)  # as if the driver deadlocked
+            t0 = time.time()
+            r = d.render(small_style(width=18, height=16))
+            took = time.time() - t0
+            self.assertEqual(r.status, 503, r)
+            self.assertIn("took longer than 1 s", r.json()["error"]["message"])
+            self.assertLess(took, 10)
+            w = wait_worker(d, 0, lambda w: w["state"] == "ready" and w["rebuilds"] == 1)
+            self.assertNotEqual(w["pid"], pid)
+            self.assertFalse(alive(pid), "the hung process was killed")
+            self.assertEqual(d.render(small_style(width=19, height=16)).status, 200)
+
+    def test_render_processes_end_with_the_daemon(self):
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            d = Daemon("--workers", "2").start()
+            d.wait_ready()
+            pids = [wait_worker(d, i, lambda w: w.get("pid"))["pid"] for i in range(2)]
+            if sig == signal.SIGTERM:
+                self.assertEqual(d.stop(sig), 0)
+            else:
+                d.kill()
+            deadline = time.time() + 10
+            while any(alive(p) for p in pids) and time.time() < deadline:
+                time.sleep(0.02)
+            self.assertFalse(any(alive(p) for p in pids), "render processes outlived the daemon (%s)" % sig)
+
+
+if __name__ == "__main__":
+    unittest.main()
