@@ -84,8 +84,14 @@ if render:
     s503 = sum(int(r["s503"]) for r in load)
     if single_core:
         goal = 0.9 * max(single_core) * cores
-        out.append("| concurrency 16 ≥ 90%% of the best single-worker throughput × %d cores (one worker on one core: LP_NUM_THREADS 1) | %.1f/s (workers %s, LP threads %s) against 0.9 × %.1f × %d = %.1f/s | %s |"
-                   % (cores, best16, r16["workers"], r16["lp_threads"], max(single_core), cores, goal, met(best16 >= goal)))
+        out.append("| concurrency 16 ≥ 90%% of the best single-worker throughput × %d cores (one worker on one core: LP_NUM_THREADS 1) | %.1f/s (%s, workers %s, LP threads %s) against 0.9 × %.1f × %d = %.1f/s | %s |"
+                   % (cores, best16, r16.get("contexts", "threads"), r16["workers"], r16["lp_threads"], max(single_core), cores, goal, met(best16 >= goal)))
+        one = [r for r in render if r["workers"] == "1" and r["lp_threads"] == "1" and "daemon_cores" in r]
+        if one and "daemon_cores" in r16:
+            o = max(one, key=lambda r: float(r["ok_per_s"]))
+            out.append("| ... CPU: the single worker on one thread, and the best point at 16 connections | %.2f cores, %.1f ms of CPU a request; %.2f cores, %.1f ms a request (machine busy %.2f of %d cores) | (for reference) |"
+                       % (float(o["daemon_cores"]), float(o["cpu_ms_per_req"]), float(r16["daemon_cores"]),
+                          float(r16["cpu_ms_per_req"]), float(r16["machine_busy_cores"]), cores))
     out.append("| ... a single worker with Mesa's default threads (one per core) | best single worker %.1f/s; concurrency 16 %.1f/s = %.0f%% | (for reference) |"
                % (max(single_any), best16, 100 * best16 / max(single_any)))
     out.append("| no 5xx under load | %d other 5xx, %d 503 over every point | %s |" % (s5xx, s503, met(s5xx == 0)))

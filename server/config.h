@@ -68,7 +68,7 @@
       "each worker's GL context in a child process of its own (a driver crash or hang costs one frame and a restart, not the daemon); --no-render-processes: threads of the daemon") \
     X(INT, render_timeout, 120, 1, 3600, "render processes: seconds one frame may take before its process is killed and restarted") \
     X(INT, llvmpipe_threads, 0, 0, 64,                                                              \
-      "LP_NUM_THREADS for software rendering; 0: cores / workers per render process, Mesa's default (one per core) without them") \
+      "LP_NUM_THREADS for software rendering (per render process); 0 leaves Mesa's default, one per core") \
     X(BOOL, access_log, true, 0, 1, "one line per request on stderr (method, path, status, bytes, ms)")  \
     X(INT, test_fail_gl_every, 0, 0, 1000000,                                                       \
       "testing only: every Nth frame of a worker fails as a lost GL context (0: never)")           \

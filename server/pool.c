@@ -181,6 +181,7 @@ static bool rebuild(worker *w, renderer *rd, const char *cause)
     pthread_mutex_lock(&p->lock);
     w->info.state = POOL_REBUILDING;
     w->info.rebuilds++;
+    w->info.pid = 0;
     snprintf(w->info.error, sizeof w->info.error, "%.300s", cause);
     pthread_mutex_unlock(&p->lock);
     fprintf(stderr, "primshade: worker %d: %s; rebuilding its context\n", w->index, cause);

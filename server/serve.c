@@ -93,16 +93,12 @@ int serve_main(int argc, char **argv)
         return 2;
     }
     /* llvmpipe reads LP_NUM_THREADS when a context is created, so it is set before any
-     * (the render processes inherit it). Render processes each have their own llvmpipe
-     * screen, so by default they share the cores out: cores / workers threads each. */
-    long lp_threads = cfg.llvmpipe_threads;
-    if (lp_threads == 0 && cfg.render_processes) {
-        long cores = sysconf(_SC_NPROCESSORS_ONLN), workers = cfg.workers > 0 ? cfg.workers : 2;
-        lp_threads = cores > workers ? cores / workers : 1;
-    }
-    if (lp_threads > 0 && !getenv("LP_NUM_THREADS")) {
+     * (the render processes inherit it). Mesa's default, a thread per core in each render
+     * process, was measured best: one request alone uses every core, and under load the
+     * processes' threads share them (docs/PERFORMANCE.md, "HTTP load"). */
+    if (cfg.llvmpipe_threads > 0 && !getenv("LP_NUM_THREADS")) {
         char n[24];
-        snprintf(n, sizeof n, "%ld", lp_threads);
+        snprintf(n, sizeof n, "%ld", cfg.llvmpipe_threads);
         setenv("LP_NUM_THREADS", n, 1);
     }
 
