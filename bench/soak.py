@@ -17,7 +17,8 @@ Traffic, per client, picked at random by weight:
   read       /healthz, /metrics, /v1/meshes, /v1/presets
 Reported: requests answered per second over time, every non-2xx by request kind, status
 and error code, transport failures, and the daemon's RSS over time (VmRSS, with
-VmHWM) against the bound its cache settings give. The bound:
+VmHWM; summed over the daemon and its render processes) against the bound its cache
+settings give. The bound:
   RSS_base + cache_bytes + mesh_cache_bytes + workers x gpu_mesh_cache_bytes
            + (queue + workers + 2 x encoders) x largest frame (width x height x 4 x antialias^2)
 where RSS_base is the RSS after a warm-up that takes every code path once (every preset
@@ -50,16 +51,39 @@ sys.path.insert(0, os.path.join(ROOT, "tests", "http"))
 from psdaemon import b64url, obj_grid  # noqa: E402  (the test suite's helpers)
 
 
-def proc_status(pid):
-    out = {}
+def render_children(pid):
+    """The daemon's render processes (not its short-lived import children)."""
+    kids = []
     try:
-        with open("/proc/%d/status" % pid) as f:
-            for line in f:
-                k, _, v = line.partition(":")
-                if k in ("VmRSS", "VmHWM"):
-                    out[k] = int(v.split()[0]) * 1024
+        for task in os.listdir("/proc/%d/task" % pid):
+            with open("/proc/%d/task/%s/children" % (pid, task)) as f:
+                kids += [int(k) for k in f.read().split()]
     except OSError:
         pass
+    out = []
+    for k in kids:
+        try:
+            with open("/proc/%d/cmdline" % k, "rb") as f:
+                if b"--render-child" in f.read():
+                    out.append(k)
+        except OSError:
+            pass
+    return out
+
+
+def proc_status(pid):
+    """VmRSS and VmHWM of the daemon plus its render processes (summed: the GL contexts'
+    memory lives there)."""
+    out = {}
+    for p in [pid] + render_children(pid):
+        try:
+            with open("/proc/%d/status" % p) as f:
+                for line in f:
+                    k, _, v = line.partition(":")
+                    if k in ("VmRSS", "VmHWM"):
+                        out[k] = out.get(k, 0) + int(v.split()[0]) * 1024
+        except OSError:
+            pass
     return out
 
 
