@@ -210,8 +210,7 @@ ps_code rproc_frame(rproc *rp, const style *s, const mesh *m, const char *mesh_k
         if (h.magic != RP_MAGIC) return lost(rp, -3, "drawing a frame", err);
         if (h.op == RP_NEED_MESH) {
             size_t nv = m->nvertices, nt = m->ntriangles;
-            uint64_t mlen = nv * 24 + (m->uvs ? nv * 8 : 0) + (m->tangents ? nv * 16 : 0) + nt * 12;
-            r = send_head(rp->fd, RP_MESH, mlen, deadline);
+            r = send_head(rp->fd, RP_MESH, rp_mesh_bytes(nv, nt, m->uvs != NULL, m->tangents != NULL), deadline);
             if (r == 0) r = send_all(rp->fd, m->positions, nv * 12, deadline);
             if (r == 0) r = send_all(rp->fd, m->normals, nv * 12, deadline);
             if (r == 0 && m->uvs) r = send_all(rp->fd, m->uvs, nv * 8, deadline);

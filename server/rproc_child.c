@@ -17,7 +17,7 @@ static int child_read_mesh(int fd, const rp_frame *f, mesh *m)
 {
     rp_head h;
     size_t nv = f->nvertices, nt = f->ntriangles;
-    uint64_t want = nv * 24 + (f->has_uvs ? nv * 8 : 0) + (f->has_tangents ? nv * 16 : 0) + nt * 12;
+    uint64_t want = rp_mesh_bytes(nv, nt, f->has_uvs != 0, f->has_tangents != 0);
     if (recv_all(fd, &h, sizeof h, 0) || h.magic != RP_MAGIC || h.op != RP_MESH || h.len != want) return -1;
     m->positions = malloc(nv * 12 + 1);
     m->normals = malloc(nv * 12 + 1);

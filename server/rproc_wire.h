@@ -66,6 +66,13 @@ typedef struct rp_done {
     int32_t w, h;
 } rp_done;
 
+/* Bytes of an RP_MESH payload: positions and normals (3 floats a vertex each), UVs (2),
+ * tangents (4), indices (3 a triangle). */
+static inline uint64_t rp_mesh_bytes(uint64_t nv, uint64_t nt, int has_uvs, int has_tangents)
+{
+    return nv * 24 + (has_uvs ? nv * 8 : 0) + (has_tangents ? nv * 16 : 0) + nt * 12;
+}
+
 static inline void rp_token(char *buf, size_t n)
 {
     snprintf(buf, n, "psrp-%d-%zu-%zu-%zu-%zu", RP_VERSION, sizeof(rp_head), sizeof(rp_frame), sizeof(rp_done),
