@@ -74,7 +74,12 @@ class RenderProcesses(unittest.TestCase):
         self.assertEqual(decode_png(ra.body).max_difference(decode_png(rb.body)), 0)
 
     def test_a_crash_while_idle_costs_no_request(self):
-        with Daemon("--workers", "1", "--cache-bytes", "0") as d:
+        # In the sanitizer tree AddressSanitizer would catch the SIGSEGV sent below, report
+        # it as a bug of the render process and abort: this one is sent on purpose, so the
+        # render processes leave it to the kernel (the other options stay as the suite set).
+        opts = os.environ.get("ASAN_OPTIONS", "")
+        env = {"ASAN_OPTIONS": (opts + ":" if opts else "") + "handle_segv=0"}
+        with Daemon("--workers", "1", "--cache-bytes", "0", env=env) as d:
             self.assertEqual(d.render(small_style(width=20, height=20)).status, 200)
             old = wait_worker(d, 0, lambda w: w.get("pid"))["pid"]
             os.kill(old, signal.SIGSEGV)
