@@ -93,6 +93,7 @@ class RenderProcesses(unittest.TestCase):
             w = workers(d)[0]
             self.assertEqual((w["state"], w["rebuilds"]), ("ready", 1))
             self.assertNotEqual(w["pid"], old)
+            self.assertEqual(d.metric("primshade_worker_rebuilds"), 1)
             self.assertIn("its render process ended while idle (signal 11", d.log())
             self.assertEqual(d.get("/healthz").status, 200)
 
