@@ -97,18 +97,7 @@ rproc *rproc_open(const rproc_desc *desc, rproc_info *info, char *why, size_t wh
     posix_spawn_file_actions_init(&fa);
     posix_spawn_file_actions_adddup2(&fa, sv[1], RP_FD);
     posix_spawn_file_actions_addclosefrom_np(&fa, RP_FD + 1);
-    posix_spawnattr_init(&attr);
-    /* The daemon's threads block SIGTERM/SIGINT and ignore SIGPIPE; the child must not
-     * inherit either (it ends on SIGTERM, or when the socket closes). */
-    sigset_t empty, defaults;
-    sigemptyset(&empty);
-    sigemptyset(&defaults);
-    sigaddset(&defaults, SIGPIPE);
-    sigaddset(&defaults, SIGTERM);
-    sigaddset(&defaults, SIGINT);
-    posix_spawnattr_setsigmask(&attr, &empty);
-    posix_spawnattr_setsigdefault(&attr, &defaults);
-    posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
+    sandbox_spawnattr_init(&attr); /* it ends on SIGTERM, or when the socket closes */
     int rc = posix_spawn(&rp->pid, own ? sandbox_self_exe(exe_buf, sizeof exe_buf) : helper, &fa, &attr, args, environ);
     posix_spawn_file_actions_destroy(&fa);
     posix_spawnattr_destroy(&attr);

@@ -123,6 +123,22 @@ const char *sandbox_importer(void)
     return importer_path[0] ? importer_path : NULL;
 }
 
+void sandbox_spawnattr_init(posix_spawnattr_t *attr)
+{
+    posix_spawnattr_init(attr);
+    /* The daemon blocks SIGTERM/SIGINT in every thread (the main thread waits for them)
+     * and ignores SIGPIPE; a child must inherit neither. */
+    sigset_t empty, defaults;
+    sigemptyset(&empty);
+    sigemptyset(&defaults);
+    sigaddset(&defaults, SIGPIPE);
+    sigaddset(&defaults, SIGTERM);
+    sigaddset(&defaults, SIGINT);
+    posix_spawnattr_setsigmask(attr, &empty);
+    posix_spawnattr_setsigdefault(attr, &defaults);
+    posix_spawnattr_setflags(attr, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
+}
+
 /* ---------------------------------------------------------------- child side */
 
 static int write_all(int fd, const void *p, size_t n)
@@ -333,18 +349,7 @@ static mesh *import_with(const char *exe, int use_helper, const char *path, cons
     posix_spawn_file_actions_init(&fa);
     posix_spawn_file_actions_adddup2(&fa, pfd[1], 1);
     posix_spawn_file_actions_addclosefrom_np(&fa, 3);
-    posix_spawnattr_init(&attr);
-    /* The daemon blocks SIGTERM/SIGINT in every thread (the main thread waits for them);
-     * the child must not inherit that mask, nor ignored SIGPIPE. */
-    sigset_t empty, defaults;
-    sigemptyset(&empty);
-    sigemptyset(&defaults);
-    sigaddset(&defaults, SIGPIPE);
-    sigaddset(&defaults, SIGTERM);
-    sigaddset(&defaults, SIGINT);
-    posix_spawnattr_setsigmask(&attr, &empty);
-    posix_spawnattr_setsigdefault(&attr, &defaults);
-    posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF);
+    sandbox_spawnattr_init(&attr);
     pid_t pid;
     int rc = posix_spawn(&pid, exe, &fa, &attr, argv, environ);
     posix_spawn_file_actions_destroy(&fa);

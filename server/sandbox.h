@@ -19,6 +19,7 @@
 #define PS_SANDBOX_H
 
 #include <stdbool.h>
+#include <spawn.h>
 
 #include "error.h"
 #include "mesh.h"
@@ -55,6 +56,11 @@ const char *sandbox_importer(void);
  * after an upgrade replaced the file), or under valgrind the client's own path (buf).
  * Also used for the render processes (rproc.c). */
 const char *sandbox_self_exe(char *buf, size_t n);
+
+/* posix_spawnattr_init, and the child gets an empty signal mask and the default actions
+ * for SIGPIPE, SIGTERM and SIGINT, which the daemon blocks or ignores (the caller
+ * destroys attr). */
+void sandbox_spawnattr_init(posix_spawnattr_t *attr);
 
 /* Whether an executable file name sits beside the running binary; its path in out. */
 bool sandbox_sibling(const char *name, char *out, size_t n);
