@@ -61,7 +61,7 @@ enum {
 typedef struct shade_prog {
     unsigned features;
     GLuint prog;
-    GLint nlayers, background, ortho, up, x, normal, tangent, surface, kappa, ramps;
+    GLint nlayers, background, ortho, up, x, tangent, surface, unproject, ortho_surface, kappa, ramps;
     GLint uv, inv_view, depth, height, mask[STYLE_MAX_MASKS], iso, iso_count, iso_color, iso_width, straight;
     unsigned long long last_used;
 } shade_prog;
@@ -76,7 +76,7 @@ typedef struct gpu_mesh {
 
 typedef struct target {
     int w, h;
-    GLuint fbo_g, tex_normal, tex_tangent, tex_surface, tex_uv, rb_depth;
+    GLuint fbo_g, tex_surface, tex_tangent, tex_uv, rb_depth;
     GLuint fbo_k, tex_kappa;
     GLuint fbo_c, tex_color;
     int ow, oh;
@@ -90,7 +90,7 @@ struct render_ctx {
     GLuint prog_geom, prog_curv, prog_resolve, prog_flat;
     struct {
         GLint g_view, g_proj, f_view, f_proj;
-        GLint k_surface, k_stride, k_spp;
+        GLint k_surface, k_unproject, k_ortho, k_stride, k_spp;
         GLint r_color, r_aa, r_height;
     } loc;
     shade_prog shade[SHADE_VARIANTS]; /* [0]: every feature on, never evicted */
@@ -117,23 +117,28 @@ static double now_ms(void)
 
 /* ---- programs ---- */
 
-/* defines (may be NULL) goes right after the source's first line, its #version. */
+/* Shaders that read or write the G-buffer's surface plane get surface.glsl, its packing. */
+static bool uses_surface(const char *name)
+{
+    return !strcmp(name, "geometry.frag.glsl") || !strcmp(name, "curvature.frag.glsl") ||
+           !strcmp(name, "shade.frag.glsl");
+}
+
+/* defines (may be NULL), then surface.glsl where the shader uses it, go right after the
+ * source's first line, its #version. */
 static GLuint compile(GladGLContext *gl, GLenum type, const char *name, const char *defines, ps_error *err)
 {
     const char *src = ps_shader_source(name);
-    if (!src) {
-        ps_error_set(err, PS_ERR_INTERNAL, NULL, "shader %s is not embedded", name);
+    const char *inc = uses_surface(name) ? ps_shader_source("surface.glsl") : "";
+    const char *nl = src ? strchr(src, '\n') : NULL;
+    if (!src || !inc || !nl) {
+        ps_error_set(err, PS_ERR_INTERNAL, NULL, "shader %s is not embedded", src && inc ? name : "surface.glsl");
         return 0;
     }
     GLuint s = gl->CreateShader(type);
-    const char *nl = strchr(src, '\n');
-    if (defines && nl) {
-        const char *parts[3] = {src, defines, nl + 1};
-        GLint lens[3] = {(GLint)(nl + 1 - src), -1, -1};
-        gl->ShaderSource(s, 3, parts, lens);
-    } else {
-        gl->ShaderSource(s, 1, &src, NULL);
-    }
+    const char *parts[4] = {src, defines ? defines : "", inc, nl + 1};
+    GLint lens[4] = {(GLint)(nl + 1 - src), -1, -1, -1};
+    gl->ShaderSource(s, 4, parts, lens);
     gl->CompileShader(s);
     GLint ok = 0;
     gl->GetShaderiv(s, GL_COMPILE_STATUS, &ok);
@@ -203,9 +208,10 @@ static ps_code shade_build(GladGLContext *gl, unsigned features, shade_prog *sp,
     SLOC(ortho, "u_orthographic");
     SLOC(up, "u_up_view");
     SLOC(x, "u_x_view");
-    SLOC(normal, "u_normal");
     SLOC(tangent, "u_tangent");
     SLOC(surface, "u_surface");
+    SLOC(unproject, "u_unproject");
+    SLOC(ortho_surface, "u_ortho_surface");
     SLOC(kappa, "u_kappa");
     SLOC(ramps, "u_ramps");
     SLOC(uv, "u_uv");
@@ -274,6 +280,8 @@ static bool create_resources(render_ctx *r, ps_error *err)
     LOC(f_view, prog_flat, "u_view");
     LOC(f_proj, prog_flat, "u_proj");
     LOC(k_surface, prog_curv, "u_surface");
+    LOC(k_unproject, prog_curv, "u_unproject");
+    LOC(k_ortho, prog_curv, "u_ortho_surface");
     LOC(k_stride, prog_curv, "u_stride");
     LOC(k_spp, prog_curv, "u_samples_per_pixel");
     LOC(r_color, prog_resolve, "u_color");
@@ -337,10 +345,10 @@ static GLuint make_tex(GladGLContext *gl, GLenum ifmt, GLenum fmt, GLenum type, 
 static void free_target(GladGLContext *gl, target *t)
 {
     GLuint fbos[] = {t->fbo_g, t->fbo_k, t->fbo_c, t->fbo_out, t->fbo_direct};
-    GLuint texs[] = {t->tex_normal, t->tex_tangent, t->tex_surface, t->tex_kappa, t->tex_color, t->tex_uv};
+    GLuint texs[] = {t->tex_surface, t->tex_tangent, t->tex_kappa, t->tex_color, t->tex_uv};
     GLuint rbs[] = {t->rb_depth, t->rb_out};
     gl->DeleteFramebuffers(5, fbos);
-    gl->DeleteTextures(6, texs);
+    gl->DeleteTextures(5, texs);
     gl->DeleteRenderbuffers(2, rbs);
     memset(t, 0, sizeof *t);
 }
@@ -357,23 +365,21 @@ static ps_code ensure_target(render_ctx *r, int w, int h, int ow, int oh, ps_err
     free_target(gl, t);
     t->w = nw, t->h = nh, t->ow = now_, t->oh = noh;
 
-    t->tex_normal = make_tex(gl, GL_RGBA16F, GL_RGBA, GL_FLOAT, nw, nh, GL_NEAREST);
+    /* depth and normal, 8 bytes a sample (shaders/surface.glsl) */
+    t->tex_surface = make_tex(gl, GL_RG32UI, GL_RG_INTEGER, GL_UNSIGNED_INT, nw, nh, GL_NEAREST);
     t->tex_tangent = make_tex(gl, GL_RGBA16F, GL_RGBA, GL_FLOAT, nw, nh, GL_NEAREST);
-    /* position bits + packed normal x, y (geometry.frag.glsl): one texel per curvature tap */
-    t->tex_surface = make_tex(gl, GL_RGBA32UI, GL_RGBA_INTEGER, GL_UNSIGNED_INT, nw, nh, GL_NEAREST);
     t->tex_uv = make_tex(gl, GL_RG32F, GL_RG, GL_FLOAT, nw, nh, GL_NEAREST);
     gl->GenRenderbuffers(1, &t->rb_depth);
     gl->BindRenderbuffer(GL_RENDERBUFFER, t->rb_depth);
     gl->RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, nw, nh);
     gl->GenFramebuffers(1, &t->fbo_g);
     gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo_g);
-    gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, t->tex_normal, 0);
+    gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, t->tex_surface, 0);
     gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT1, GL_TEXTURE_2D, t->tex_tangent, 0);
-    gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT2, GL_TEXTURE_2D, t->tex_surface, 0);
-    gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT3, GL_TEXTURE_2D, t->tex_uv, 0);
+    gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT2, GL_TEXTURE_2D, t->tex_uv, 0);
     gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, t->rb_depth);
-    const GLenum bufs[] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1, GL_COLOR_ATTACHMENT2, GL_COLOR_ATTACHMENT3};
-    gl->DrawBuffers(4, bufs);
+    const GLenum bufs[] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1, GL_COLOR_ATTACHMENT2};
+    gl->DrawBuffers(3, bufs);
     GLenum st1 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
 
     t->tex_kappa = make_tex(gl, GL_R32F, GL_RED, GL_FLOAT, nw, nh, GL_NEAREST);
@@ -857,6 +863,9 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
     camera_make(&cd, &cam);
     resolve_frame_constants(s, &cam, m->center);
 
+    /* the surface plane's sample centre -> view-space x, y (shaders/surface.glsl) */
+    const float unproject[4] = {2 * cam.half_w / (float)w, 2 * cam.half_h / (float)h, -cam.half_w, -cam.half_h};
+
     gl->Viewport(0, 0, w, h);
     gl->Disable(GL_BLEND);
     gl->Enable(GL_DEPTH_TEST);
@@ -902,17 +911,16 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
          * costs a conversion and a store per sample on a CPU), and the shading program
          * that runs never reads them (features). */
         const GLenum bufs[] = {GL_COLOR_ATTACHMENT0, (features & SF_ANISO) ? GL_COLOR_ATTACHMENT1 : GL_NONE,
-                               GL_COLOR_ATTACHMENT2, (features & SF_MASK) ? GL_COLOR_ATTACHMENT3 : GL_NONE};
+                               (features & SF_MASK) ? GL_COLOR_ATTACHMENT2 : GL_NONE};
         gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_g);
-        gl->DrawBuffers(4, bufs);
+        gl->DrawBuffers(3, bufs);
         /* per draw buffer: the surface plane is an integer one, which glClear leaves
          * undefined; a buffer set to GL_NONE ignores its clear */
         const GLfloat zero_f[4] = {0, 0, 0, 0}, one = 1;
         const GLuint zero_u[4] = {0, 0, 0, 0};
-        gl->ClearBufferfv(GL_COLOR, 0, zero_f);
+        gl->ClearBufferuiv(GL_COLOR, 0, zero_u);
         gl->ClearBufferfv(GL_COLOR, 1, zero_f);
-        gl->ClearBufferuiv(GL_COLOR, 2, zero_u);
-        gl->ClearBufferfv(GL_COLOR, 3, zero_f);
+        gl->ClearBufferfv(GL_COLOR, 2, zero_f);
         gl->ClearBufferfv(GL_DEPTH, 0, &one);
         gl->UseProgram(r->prog_geom);
         gl->UniformMatrix4fv(r->loc.g_view, 1, GL_FALSE, cam.view);
@@ -941,6 +949,8 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         if (need_kappa) {
             gl->UseProgram(r->prog_curv);
             bind_tex(gl, 0, GL_TEXTURE_2D, r->t.tex_surface, r->loc.k_surface);
+            gl->Uniform4fv(r->loc.k_unproject, 1, unproject);
+            gl->Uniform1i(r->loc.k_ortho, cd.orthographic);
             int stride = (int)lroundf(s->curvature.scale * (float)aa);
             gl->Uniform1i(r->loc.k_stride, stride < 1 ? 1 : stride);
             gl->Uniform1f(r->loc.k_spp, (float)aa);
@@ -968,9 +978,10 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         camera_transform_dir(cam.view, X, xv);
         gl->Uniform3fv(sp->up, 1, up);
         gl->Uniform3fv(sp->x, 1, xv);
-        bind_tex(gl, 0, GL_TEXTURE_2D, r->t.tex_normal, sp->normal);
         bind_tex(gl, 1, GL_TEXTURE_2D, r->t.tex_tangent, sp->tangent);
         bind_tex(gl, 2, GL_TEXTURE_2D, r->t.tex_surface, sp->surface);
+        gl->Uniform4fv(sp->unproject, 1, unproject);
+        gl->Uniform1i(sp->ortho_surface, cd.orthographic);
         bind_tex(gl, 3, GL_TEXTURE_2D, r->t.tex_kappa, sp->kappa);
         bind_tex(gl, 4, GL_TEXTURE_2D_ARRAY, r->tex_ramps, sp->ramps);
         bind_tex(gl, 9, GL_TEXTURE_2D, r->t.tex_uv, sp->uv);

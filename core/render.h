@@ -4,9 +4,10 @@
  * the framebuffers (resized lazily, reused across frames), the ramp texture array and a
  * GPU mesh cache bounded in bytes (meshes uploaded once per context, keyed by the
  * caller's mesh key). A frame is deferred:
- *   1. geometry pass: view-space normal, tangent and position into a G-buffer
- *      (at width*antialias x height*antialias; the position shares a texel with the
- *      normal's x and y, which is all the curvature pass reads);
+ *   1. geometry pass: depth and normal into the G-buffer's surface plane, 8 bytes a
+ *      sample (shaders/surface.glsl: the view-space position is rebuilt from the depth),
+ *      tangents and UVs only where a layer reads them (at width*antialias x
+ *      height*antialias);
  *   2. curvature pass: the view-centered mean curvature kappa from screen-space normals;
  *   3. shading pass: one full-screen draw evaluating every enabled layer per pixel
  *      (u, I(u), K(u), anisotropy, tau~) and compositing them over the background;

@@ -7,8 +7,8 @@
 // smaller on screen (the paper's automatic level of detail). The derivatives are
 // least-squares slopes over a half-width of u_stride samples (see deriv); one-sided
 // across depth discontinuities and the silhouette, 0 where no neighbour is on the same
-// surface. Every tap reads one texel of the surface plane (geometry.frag.glsl): the
-// position and the normal's x and y (snorm16, finer than the normal plane's halves).
+// surface. Every tap reads one 8-byte texel of the surface plane (surface.glsl, inserted
+// by core/render.c after the #version line): the depth and the normal's x and y.
 uniform usampler2D u_surface;
 uniform int u_stride;        // samples (curvature.scale * antialias, at least 1)
 uniform float u_samples_per_pixel;  // antialias factor
@@ -19,11 +19,11 @@ struct Tap { vec3 p; vec2 n; bool on; };
 
 Tap tap(ivec2 q)
 {
-    uvec4 s = texelFetch(u_surface, q, 0);
+    uvec2 s = texelFetch(u_surface, q, 0).xy;
     Tap t;
-    t.p = uintBitsToFloat(s.xyz);
-    t.n = vec2(float(int(s.w << 16) >> 16), float(int(s.w) >> 16)) / 32767.0;
-    t.on = t.p.z < 0.0;
+    t.p = surface_position(s, q);
+    t.n = surface_normal_xy(s);
+    t.on = surface_on(s);
     return t;
 }
 

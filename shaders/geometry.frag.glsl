@@ -1,19 +1,17 @@
 #version 330 core
 // Geometry pass, fragment stage: the G-buffer. Normals face the viewer (back faces of
 // open meshes are flipped) so every visible point shades like a front face. The surface
-// plane packs what the curvature pass reads at each of its taps into one texel: the
-// view-space position's bits and the normal's x and y as two snorm16, so that a tap costs
-// one fetch instead of two (docs/PERFORMANCE.md).
+// plane holds what the curvature and shading passes read of every sample in one 8-byte
+// texel (surface.glsl): the view depth and the unit normal; the view-space position is
+// rebuilt from the depth and the sample's place on screen (docs/PERFORMANCE.md).
 in vec3 v_position;
 in vec3 v_normal;
 in vec4 v_tangent;
 in vec2 v_uv;
 
-layout(location = 0) out vec4 o_normal;    // view-space unit normal, a = 1 on the mesh
+layout(location = 0) out uvec2 o_surface;  // surface.glsl; cleared to 0 off the mesh
 layout(location = 1) out vec4 o_tangent;   // view-space mesh tangent (xyz), a = 1 if any
-layout(location = 2) out uvec4 o_surface;  // floatBitsToUint(view-space position) (xyz), snorm16 n.x | n.y << 16 (w);
-                                           // cleared to 0: z = +0.0 off the mesh (z < 0 on it: near > 0)
-layout(location = 3) out vec2 o_uv;        // the mesh's UVs (for masks)
+layout(location = 2) out vec2 o_uv;        // the mesh's UVs (for masks)
 
 void main()
 {
@@ -31,9 +29,7 @@ void main()
         t = normalize(t - dot(t, n) * n);   // re-orthogonalise after interpolation
         has_t = 1.0;
     }
-    o_normal = vec4(n, 1.0);
     o_tangent = vec4(t, has_t);
-    ivec2 q = ivec2(round(clamp(n.xy, -1.0, 1.0) * 32767.0));
-    o_surface = uvec4(floatBitsToUint(v_position), uint(q.x & 0xffff) | (uint(q.y) << 16));
+    o_surface = surface_pack(-v_position.z, n);
     o_uv = v_uv;
 }

@@ -88,9 +88,8 @@ uniform vec3 u_x_view;           // world +X in view space (the axis at the pole
 uniform mat4 u_inv_view;         // view -> world (height mappings)
 uniform vec2 u_depth;            // nearest view depth of the bounding sphere, its diameter
 uniform vec2 u_height;           // world y of the bounds' bottom, their height
-uniform sampler2D u_normal;
 uniform sampler2D u_tangent;
-uniform usampler2D u_surface;    // the view-space position's bits in xyz (geometry.frag.glsl)
+uniform usampler2D u_surface;    // depth and normal (surface.glsl)
 uniform sampler2D u_kappa;
 uniform sampler2D u_uv;
 uniform sampler2D u_mask0, u_mask1, u_mask2, u_mask3;
@@ -172,9 +171,10 @@ void main()
 {
     ivec2 c = ivec2(gl_FragCoord.xy);
     vec4 bg = vec4(u_background.rgb * u_background.a, u_background.a);
-    vec3 pos = uintBitsToFloat(texelFetch(u_surface, c, 0).xyz);
-    if (!(pos.z < 0.0)) { o_color = finish(bg); return; }   // off the mesh (z = +0.0)
-    vec3 n = normalize(texelFetch(u_normal, c, 0).xyz);
+    uvec2 sf = texelFetch(u_surface, c, 0).xy;
+    if (!surface_on(sf)) { o_color = finish(bg); return; }   // off the mesh
+    vec3 pos = surface_position(sf, c);
+    vec3 n = surface_normal(sf);
     vec4 tm = texelFetch(u_tangent, c, 0);
     vec2 uv = texelFetch(u_uv, c, 0).xy;
     float kappa = texelFetch(u_kappa, c, 0).r;
