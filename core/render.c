@@ -9,9 +9,16 @@
  * mask, so each part of the model that no enabled layer uses (per-pixel maps, anisotropy,
  * concave ramps, isolines, ...) would still cost every pixel. The shader's parts are
  * switched by PS_F_* #defines, and a frame uses the program compiled for exactly the
- * features its layers need; those programs are compiled on first use and kept (a small
- * LRU per context, SHADE_VARIANTS). The unspecialised program (every feature on) is built
- * in render_create, so a shader that does not compile fails there. */
+ * features its layers need, with the layers unrolled and each one given its own features
+ * as a constant (a layer lit by a smooth profile and blended "over" compiles without the
+ * step profile, the "add" blend or the enhancement that another layer uses). Those
+ * programs are compiled on first use and kept (a small LRU per context, SHADE_VARIANTS),
+ * keyed by the features of the whole and of each layer. The unspecialised program (every
+ * feature on, the layers in a loop) is built in render_create, so a shader that does not
+ * compile fails there. A deferring context (the daemon's: render_desc.defer_specialised)
+ * keeps the per-layer compile out of the request: a new layer structure's first frame
+ * shades with the program for its features alone (the layers in a loop) and
+ * render_prepare, called when the context is idle, builds the per-layer one. */
 #include "render.h"
 
 #include <math.h>
@@ -33,6 +40,8 @@ const char *ps_shader_source(const char *name); /* generated: shaders/ embedded 
 #define MAX_SAMPLES (64L * 1024 * 1024)  /* width*height*antialias^2 cap, see docs/RENDERING.md */
 #define DEG2RAD (3.14159265358979323846 / 180.0)
 #define SHADE_VARIANTS 32 /* specialised shading programs kept per context */
+#define SHADE_UNROLL_MAX 8 /* more enabled layers than this: a loop (its compile grows with the layers) */
+#define SHADE_PENDING 8   /* programs waiting for render_prepare, per context */
 
 /* The shader's features (PS_F_* in shade.frag.glsl), in bit order. */
 static const char *const shade_feature_names[] = {
@@ -57,9 +66,19 @@ enum {
     SF_ALL = (1u << 14) - 1,
 };
 
+/* What a shading program is specialised to: the union of the layers' features, and each
+ * packed layer's own; nl = -1: the layers in a loop, for the union alone (the
+ * unspecialised program, styles of more than SHADE_UNROLL_MAX layers, and the stand-ins
+ * of a deferring context). */
+typedef struct shade_key {
+    unsigned features;
+    int nl;
+    unsigned layer[STYLE_MAX_LAYERS];
+} shade_key;
+
 /* One shading program and its uniform locations. */
 typedef struct shade_prog {
-    unsigned features;
+    shade_key key;
     GLuint prog;
     GLint nlayers, background, ortho, up, x, tangent, surface, unproject, ortho_surface, kappa, ramps;
     GLint uv, inv_view, depth, height, mask[STYLE_MAX_MASKS], iso, iso_count, iso_color, iso_width, straight;
@@ -95,6 +114,15 @@ struct render_ctx {
     } loc;
     shade_prog shade[SHADE_VARIANTS]; /* [0]: every feature on, never evicted */
     int nshade;
+    int defer;  /* render_desc.defer_specialised */
+    int warmed; /* render_prepare drew its warm-up frames */
+    int prepared; /* render_prepare calls that did work since the last frame */
+    struct {
+        shade_key key;
+        int direct; /* the frame that asked drew into fbo_direct (antialias 1) */
+        int failed; /* render_prepare could not build it: not tried again */
+    } pending[SHADE_PENDING]; /* oldest first */
+    int npending;
     GLuint ubo_layers, tex_ramps, empty_vao;
     float ramp_cache[RAMP_ROWS][RAMP_WIDTH * 4];
     int ramp_valid[RAMP_ROWS];
@@ -189,18 +217,33 @@ static GLuint program(GladGLContext *gl, const char *vs_name, const char *fs_nam
     return program_defs(gl, vs_name, fs_name, NULL, err);
 }
 
-/* Builds the shading program for features into sp (NULL defines for SF_ALL: the shader's
- * own defaults, every feature on). */
-static ps_code shade_build(GladGLContext *gl, unsigned features, shade_prog *sp, ps_error *err)
+static bool shade_key_equal(const shade_key *a, const shade_key *b)
 {
-    char defs[512];
+    if (a->features != b->features || a->nl != b->nl) return false;
+    for (int i = 0; i < a->nl; i++)
+        if (a->layer[i] != b->layer[i]) return false;
+    return true;
+}
+
+/* Builds the shading program for key into sp (NULL defines for the unspecialised key: the
+ * shader's own defaults, every feature on, the layers in a loop). */
+static ps_code shade_build(GladGLContext *gl, const shade_key *key, shade_prog *sp, ps_error *err)
+{
+    char defs[2048];
     int n = 0;
     for (int i = 0; i < (int)(sizeof shade_feature_names / sizeof shade_feature_names[0]); i++)
         n += snprintf(defs + n, sizeof defs - (size_t)n, "#define PS_F_%s %d\n", shade_feature_names[i],
-                      (features >> i) & 1);
+                      (key->features >> i) & 1);
+    if (key->nl >= 0) {
+        n += snprintf(defs + n, sizeof defs - (size_t)n, "#define PS_UNROLLED %d\n#define PS_LAYERS", key->nl);
+        for (int i = 0; i < key->nl; i++)
+            n += snprintf(defs + n, sizeof defs - (size_t)n, " shade_layer(%d, %u, S, acc, iso_u);", i, key->layer[i]);
+        n += snprintf(defs + n, sizeof defs - (size_t)n, "\n");
+    }
     memset(sp, 0, sizeof *sp);
-    sp->features = features;
-    sp->prog = program_defs(gl, "fullscreen.vert.glsl", "shade.frag.glsl", features == SF_ALL ? NULL : defs, err);
+    sp->key = *key;
+    bool plain = key->features == SF_ALL && key->nl < 0;
+    sp->prog = program_defs(gl, "fullscreen.vert.glsl", "shade.frag.glsl", plain ? NULL : defs, err);
     if (!sp->prog) return err ? err->code : PS_ERR_GL;
 #define SLOC(field, name) sp->field = gl->GetUniformLocation(sp->prog, name)
     SLOC(nlayers, "u_nlayers");
@@ -233,15 +276,23 @@ static ps_code shade_build(GladGLContext *gl, unsigned features, shade_prog *sp,
     return PS_OK;
 }
 
-/* The program for features: cached, or built now (evicting the least recently used
- * specialised one when the cache is full). NULL with err when it does not build. */
-static shade_prog *shade_get(render_ctx *r, unsigned features, ps_error *err)
+/* The cached program for key (marked used), or NULL. */
+static shade_prog *shade_find(render_ctx *r, const shade_key *key)
 {
     for (int i = 0; i < r->nshade; i++)
-        if (r->shade[i].features == features) {
+        if (shade_key_equal(&r->shade[i].key, key)) {
             r->shade[i].last_used = ++r->tick;
             return &r->shade[i];
         }
+    return NULL;
+}
+
+/* The program for key: cached, or built now (evicting the least recently used
+ * specialised one when the cache is full). NULL with err when it does not build. */
+static shade_prog *shade_get(render_ctx *r, const shade_key *key, ps_error *err)
+{
+    shade_prog *found = shade_find(r, key);
+    if (found) return found;
     int slot = r->nshade;
     if (slot == SHADE_VARIANTS) {
         slot = 1;
@@ -251,7 +302,7 @@ static shade_prog *shade_get(render_ctx *r, unsigned features, ps_error *err)
         r->shade[slot].prog = 0;
     }
     shade_prog sp;
-    if (shade_build(r->gl, features, &sp, err) != PS_OK) {
+    if (shade_build(r->gl, key, &sp, err) != PS_OK) {
         if (slot < r->nshade) r->shade[slot] = r->shade[--r->nshade]; /* drop the freed slot */
         return NULL;
     }
@@ -270,7 +321,7 @@ static bool create_resources(render_ctx *r, ps_error *err)
     if (!(r->prog_geom = program(gl, "geometry.vert.glsl", "geometry.frag.glsl", err)) ||
         !(r->prog_flat = program(gl, "geometry.vert.glsl", "flat.frag.glsl", err)) ||
         !(r->prog_curv = program(gl, "fullscreen.vert.glsl", "curvature.frag.glsl", err)) ||
-        shade_build(gl, SF_ALL, &r->shade[0], err) != PS_OK ||
+        shade_build(gl, &(shade_key){.features = SF_ALL, .nl = -1}, &r->shade[0], err) != PS_OK ||
         !(r->prog_resolve = program(gl, "fullscreen.vert.glsl", "resolve.frag.glsl", err)))
         return false;
     r->nshade = 1;
@@ -320,6 +371,7 @@ render_ctx *render_create(gl_context *ctx, const render_desc *desc, ps_error *er
     r->ctx = ctx;
     r->gl = gl_backend_gl(ctx);
     r->mesh_budget = desc && desc->mesh_cache_bytes ? desc->mesh_cache_bytes : (size_t)256 << 20;
+    r->defer = desc && desc->defer_specialised;
     gl_backend_enter(ctx);
     bool ok = create_resources(r, err);
     if (!ok) release(r);
@@ -636,14 +688,14 @@ static void illuminate(const style_illumination *il, const float in[3], float ou
 
 /* Packs the enabled layers into the std140 block (LAYER_FLOATS each) and the ramps.
  * *iso receives the packed index of the isolines' layer (-1 when it is not drawn),
- * *need_kappa whether any layer reads the curvature, *features the shader features the
- * packed layers can reach (SF_*). */
+ * *need_kappa whether any layer reads the curvature, key the shader features that the
+ * packed layers can reach (SF_*), of all of them and of each. */
 static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *block, int *iso, int *need_kappa,
-                       unsigned *features)
+                       shade_key *key)
 {
     GladGLContext *gl = r->gl;
     int n = 0;
-    unsigned f = 0;
+    unsigned all = 0;
     *iso = -1;
     *need_kappa = 0;
     gl->BindTexture(GL_TEXTURE_2D_ARRAY, r->tex_ramps);
@@ -652,6 +704,7 @@ static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *
         int opacity_varies = L->vary[STYLE_P_OPACITY].kind == STYLE_VARY_MAP;
         if (!L->enabled || (L->opacity <= 0 && !opacity_varies)) continue;
         if (i == s->isolines.layer) *iso = n;
+        unsigned f = 0; /* what the shader may reach for this layer (SF_*) */
         float *b = block + LAYER_FLOATS * n;
         memset(b, 0, LAYER_FLOATS * sizeof *b);
         shading_profile prof = shading_profile_make(L->falloff * DEG2RAD, L->cutoff * DEG2RAD);
@@ -730,10 +783,14 @@ static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *
             fill_ramp(L->stops, L->nstops, 1, ramp);
             upload_ramp(r, 2 * n + 1, ramp);
         }
+        key->layer[n] = f | (*iso == n ? SF_ISO : 0);
+        all |= f;
         n++;
     }
-    if (*iso >= 0) f |= SF_ISO;
-    *features = f;
+    if (*iso >= 0) all |= SF_ISO;
+    key->features = all;
+    key->nl = n <= SHADE_UNROLL_MAX ? n : -1;
+    if (key->nl < 0) memset(key->layer, 0, sizeof key->layer);
     return n;
 }
 
@@ -782,7 +839,6 @@ static void bind_tex(GladGLContext *gl, int unit, GLenum target_, GLuint tex, GL
     gl->Uniform1i(loc, unit);
 }
 
-/* The frame itself, on a working copy s that it may change (frame constants). */
 /* GL's rows run bottom to top; the image's top to bottom. */
 static void flip_rows(uint8_t *px, int w, int h)
 {
@@ -821,11 +877,136 @@ static void wait_idle(render_ctx *r)
     gl->DeleteSync(f);
 }
 
+/* The program a frame shades with: the one specialised to key (to each of its layers)
+ * when it is built. Else, on a deferring context, a stand-in for this frame, the program
+ * for key's features with the layers in a loop (built now if it is not: what a frame of a
+ * new feature set costs anyway), while key waits for render_prepare; unless a frame
+ * already asked for key since: frames then come back to back, and key is built now. NULL
+ * with err when a program does not build. */
+static shade_prog *shade_choose(render_ctx *r, const shade_key *key, int direct, int *deferred, ps_error *err)
+{
+    *deferred = 0;
+    shade_prog *sp = shade_find(r, key);
+    if (sp || !r->defer || key->nl < 0) return sp ? sp : shade_get(r, key, err);
+    int i = 0;
+    while (i < r->npending && !shade_key_equal(&r->pending[i].key, key)) i++;
+    if (i < r->npending && !r->pending[i].failed) {
+        memmove(&r->pending[i], &r->pending[i + 1], (size_t)(r->npending - i - 1) * sizeof r->pending[0]);
+        r->npending--;
+        return shade_get(r, key, err);
+    }
+    if (i == r->npending) {
+        if (r->npending == SHADE_PENDING) { /* forget the oldest */
+            memmove(&r->pending[0], &r->pending[1], (SHADE_PENDING - 1) * sizeof r->pending[0]);
+            r->npending--;
+        }
+        r->pending[r->npending].key = *key;
+        r->pending[r->npending].direct = direct;
+        r->pending[r->npending].failed = 0;
+        r->npending++;
+    }
+    *deferred = 1;
+    shade_key loop = {.features = key->features, .nl = -1};
+    return shade_get(r, &loop, err);
+}
+
+/* A 1x1 draw of sp in the shading pass's state (its target, depth test, textures), so
+ * that the driver compiles its code for that state now: llvmpipe generates a fragment
+ * shader's machine code at the first draw with a given program and state, not at link
+ * time. The pixel it may leave is cleared by the next frame. Needs the targets, which the
+ * frame that queued sp made. */
+static void shade_prime(render_ctx *r, const shade_prog *sp, int direct)
+{
+    GladGLContext *gl = r->gl;
+    gl->BindFramebuffer(GL_FRAMEBUFFER, direct ? r->t.fbo_direct : r->t.fbo_c);
+    gl->Viewport(0, 0, 1, 1);
+    gl->Disable(GL_BLEND);
+    gl->Enable(GL_DEPTH_TEST);
+    gl->DepthFunc(GL_GREATER);
+    gl->DepthMask(GL_FALSE);
+    gl->DepthRange(1.0, 1.0);
+    gl->UseProgram(sp->prog);
+    bind_tex(gl, 1, GL_TEXTURE_2D, r->t.tex_tangent, sp->tangent);
+    bind_tex(gl, 2, GL_TEXTURE_2D, r->t.tex_surface, sp->surface);
+    bind_tex(gl, 3, GL_TEXTURE_2D, r->t.tex_kappa, sp->kappa);
+    bind_tex(gl, 4, GL_TEXTURE_2D_ARRAY, r->tex_ramps, sp->ramps);
+    bind_tex(gl, 9, GL_TEXTURE_2D, r->t.tex_uv, sp->uv);
+    for (int k = 0; k < STYLE_MAX_MASKS; k++)
+        if (r->tex_mask[k]) bind_tex(gl, 5 + k, GL_TEXTURE_2D, r->tex_mask[k], sp->mask[k]);
+    gl->BindBufferBase(GL_UNIFORM_BUFFER, 0, r->ubo_layers);
+    gl->BindVertexArray(r->empty_vao);
+    gl->DrawArrays(GL_TRIANGLES, 0, 3);
+    gl->DepthRange(0.0, 1.0);
+    wait_idle(r);
+}
+
+/* Two tiny frames of a one-layer style (antialias 1 and 2: the two targets a shading pass
+ * draws into) with the curvature pass on a built-in sphere, so that the driver compiles
+ * the passes' code for the frames' state before a request needs it. */
+static ps_code warm_up(render_ctx *r, ps_error *err)
+{
+    style *s = malloc(sizeof *s);
+    mesh *m = mesh_builtin("sphere", 0, err);
+    ps_code rc = PS_OK;
+    if (!m) rc = err ? err->code : PS_ERR_INTERNAL;
+    else if (!s) rc = ps_error_set(err, PS_ERR_NOMEM, NULL, "out of memory");
+    if (rc == PS_OK) {
+        style_defaults(s);
+        s->width = s->height = 16;
+        s->layers[0].enhancement = 10; /* so that the curvature pass runs */
+        for (int aa = 1; aa <= 2 && rc == PS_OK; aa++) {
+            s->antialias = aa;
+            uint8_t *px = NULL;
+            rc = render_frame(r, s, m, NULL, NULL, &px, NULL, err);
+            free(px);
+        }
+    }
+    mesh_free(m);
+    free(s);
+    return rc;
+}
+
+int render_prepare(render_ctx *r, ps_error *err)
+{
+    int i = r->npending - 1; /* the newest first: the style being edited */
+    while (i >= 0 && r->pending[i].failed) i--;
+    if (i < 0) {
+        if (!r->defer || r->warmed) return 0;
+        r->warmed = 1;
+        if (warm_up(r, err) != PS_OK) return -1;
+        r->prepared++;
+        return 1;
+    }
+    shade_key key = r->pending[i].key;
+    int direct = r->pending[i].direct;
+    gl_backend_enter(r->ctx);
+    shade_prog *sp = shade_get(r, &key, err);
+    if (sp) {
+        shade_prime(r, sp, direct);
+        /* an error here is the priming's, not the next frame's to report */
+        if (r->gl->GetError() != GL_NO_ERROR) {
+            ps_error_set(err, PS_ERR_GL, NULL, "GL error while priming a shading program");
+            sp = NULL;
+        }
+    }
+    gl_backend_leave(r->ctx);
+    if (!sp) {
+        r->pending[i].failed = 1;
+        return -1;
+    }
+    memmove(&r->pending[i], &r->pending[i + 1], (size_t)(r->npending - i - 1) * sizeof r->pending[0]);
+    r->npending--;
+    r->prepared++;
+    return 1;
+}
+
+/* The frame itself, on a working copy s that it may change (frame constants). */
 static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_key, const render_options *opts,
                      uint8_t **out, render_timing *timing, ps_error *err)
 {
     GladGLContext *gl = r->gl;
-    render_timing tm = {0};
+    render_timing tm = {.prepared = r->prepared};
+    r->prepared = 0;
     int floor_only = opts && opts->floor;
     int ow = s->width, oh = s->height;
     int aa = s->antialias > 0 ? s->antialias : 1;
@@ -898,9 +1079,12 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         /* The layers first: what they use decides which G-buffer planes are written. */
         float block[STYLE_MAX_LAYERS * LAYER_FLOATS];
         int iso = -1, need_kappa = 0;
-        unsigned features = 0;
-        int nl = pack_layers(r, s, &cam, block, &iso, &need_kappa, &features);
-        shade_prog *sp = shade_get(r, features, err);
+        shade_key key = {0};
+        int nl = pack_layers(r, s, &cam, block, &iso, &need_kappa, &key);
+        /* the unspecialised program reads every plane: every one is written for it */
+        unsigned features = opts && opts->unspecialised ? SF_ALL : key.features;
+        shade_prog *sp = opts && opts->unspecialised ? &r->shade[0]
+                                                     : shade_choose(r, &key, aa == 1, &tm.deferred, err);
         if (!sp) {
             if (g == &tmp) free_gpu_mesh(gl, &tmp);
             return err ? err->code : PS_ERR_GL;

@@ -37,12 +37,20 @@ typedef struct render_ctx render_ctx;
 
 typedef struct render_desc {
     size_t mesh_cache_bytes;  /* GPU mesh cache bound; 0 means 256 MiB */
+    int defer_specialised;    /* 1: the first frame of a layer structure shades with the
+                                 program for its features with the layers in a loop, and
+                                 the one specialised to each layer is built by
+                                 render_prepare, or by the next frame that asks for it;
+                                 0: built by the frame that first needs it */
 } render_desc;
 
 typedef struct render_timing {
     double geometry_ms, curvature_ms, shading_ms, readback_ms; /* wall time, GL finished */
     double upload_ms;          /* mesh upload, 0 on a cache hit */
     int mesh_cache_hit;        /* 1 when the mesh was already resident */
+    int deferred;              /* 1 when the frame shaded with a stand-in while the program
+                                  specialised to its layers waits (defer_specialised) */
+    int prepared;              /* render_prepare calls that did work since the frame before */
 } render_timing;
 
 /* A decoded mask image (greyscale in the red channel), borrowed for one frame. */
@@ -58,6 +66,9 @@ typedef struct render_options {
     const render_mask *masks;  /* masks[i] is the image s->masks[i] names; the caller reads
                                   the files. Missing ones (nmasks < s->nmasks) sample 0. */
     int nmasks;
+    int unspecialised;         /* 1: shade with the program built for every feature, its
+                                  layers in a loop, instead of the one specialised to the
+                                  style (the same pixels: what tests compare against) */
 } render_options;
 
 /* Creates the per-context resources on gl (which must be current on this thread):
@@ -73,6 +84,17 @@ render_ctx *render_create(gl_context *gl, const render_desc *desc, ps_error *err
 ps_code render_frame(render_ctx *r, const style *s, const mesh *m, const char *mesh_key,
                      const render_options *opts, uint8_t **out, render_timing *timing,
                      ps_error *err);
+
+/* Idle work of a context created with defer_specialised: builds one shading program that
+ * a frame asked for and could not use yet, and primes it with a 1x1 draw in the state that
+ * frame had, so that the driver's own compile (llvmpipe's JIT) happens now rather than in
+ * the next frame (a program specialised to six layers costs 0.1-0.3 s to build on
+ * llvmpipe, and shades 15-20% faster than the stand-in); when none is pending, once, two
+ * tiny warm-up frames that compile the fixed passes' code. Call when the context would
+ * otherwise be idle, again while it returns 1. Returns 1 when it did some work, 0 when
+ * none is left, -1 with err when a program does not build (that structure's frames keep
+ * the stand-in, and it is not tried again). */
+int render_prepare(render_ctx *r, ps_error *err);
 
 /* Drops the cached GPU copy of mesh_key, if any (after a mesh is deleted). */
 void render_forget_mesh(render_ctx *r, const char *mesh_key);

@@ -195,13 +195,17 @@ int api_gauges(void *user, metrics_gauge *out, int max)
     int queued = 0, in_flight = 0, ready = 0, starting = 0, failed = 0;
     size_t cbytes = 0, centries = 0, mbytes = 0, mentries = 0, scount = 0;
     long long sbytes = 0;
-    double rebuilds = 0;
+    double rebuilds = 0, deferred = 0, prepared = 0;
     if (a->pool) {
         pool_depth(a->pool, &queued, &in_flight);
         pool_counts(a->pool, &ready, &starting, &failed);
         pool_worker_info info[64];
         int n = pool_info(a->pool, info, 64);
-        for (int i = 0; i < n && i < 64; i++) rebuilds += info[i].rebuilds;
+        for (int i = 0; i < n && i < 64; i++) {
+            rebuilds += info[i].rebuilds;
+            deferred += (double)info[i].frames_deferred;
+            prepared += (double)info[i].prepared;
+        }
     }
     cache_stats(a->cache, &cbytes, &centries);
     meshcache_stats(a->meshes, &mbytes, &mentries);
@@ -214,6 +218,10 @@ int api_gauges(void *user, metrics_gauge *out, int max)
         {"primshade_workers", "Render workers configured.", (double)(a->pool ? pool_info(a->pool, NULL, 0) : 0)},
         {"primshade_worker_rebuilds", "GL contexts rebuilt since start (lost contexts, render processes that crashed or hung).",
          rebuilds},
+        {"primshade_frames_deferred", "Frames shaded with a stand-in program while the one specialised to their layers was not built yet.",
+         deferred},
+        {"primshade_render_prepared", "Shading programs built and warm-up frames drawn by idle render workers (as their next frames report it).",
+         prepared},
         {"primshade_response_cache_bytes", "Bytes held by the response cache.", (double)cbytes},
         {"primshade_response_cache_entries", "Responses held by the response cache.", (double)centries},
         {"primshade_mesh_cache_bytes", "Bytes of imported meshes held in memory.", (double)mbytes},

@@ -210,9 +210,22 @@ static void *worker_main(void *arg)
         if (!reopen_gl(w, &rd, why, sizeof why, "open")) goto out;
     }
 
+    bool prepared = false; /* nothing left for render_prepare since the last job */
     for (;;) {
         pthread_mutex_lock(&p->lock);
-        while (!p->head && !w->forget && !p->stopping) pthread_cond_wait(&p->job_ready, &p->lock);
+        while (!p->head && !w->forget && !p->stopping) {
+            if (rd.r && !prepared) {
+                /* idle: build the shading programs the last frames asked for, one at a
+                 * time while no job comes (a render process does the same on its side) */
+                pthread_mutex_unlock(&p->lock);
+                ps_error perr = {0};
+                prepared = render_prepare(rd.r, &perr) <= 0;
+                pthread_mutex_lock(&p->lock);
+                continue;
+            }
+            pthread_cond_wait(&p->job_ready, &p->lock);
+        }
+        if (p->head) prepared = false;
         forget_item *forget = w->forget;
         w->forget = NULL;
         pool_job *job = p->head;
@@ -264,6 +277,8 @@ static void *worker_main(void *arg)
                     job->style.time = job->t0 + (float)f * job->dt;
                     rc = draw(&rd, &job->style, m, job->mesh_key, &ro, &job->frame_pixels[f], &ft, &job->err);
                     timing.readback_ms += ft.readback_ms;
+                    timing.deferred += ft.deferred;
+                    timing.prepared += ft.prepared;
                 }
             } else if (rc == PS_OK) {
                 rc = draw(&rd, &job->style, m, job->mesh_key, &ro, &job->pixels, &timing, &job->err);
@@ -280,6 +295,8 @@ static void *worker_main(void *arg)
             }
             pthread_mutex_lock(&p->lock);
             w->info.frames++;
+            w->info.frames_deferred += (unsigned)timing.deferred;
+            w->info.prepared += (unsigned)timing.prepared;
             pthread_mutex_unlock(&p->lock);
             if (rc == PS_ERR_GL) {
                 /* The context may be unusable: throw it away and build a new one, backing

@@ -99,6 +99,8 @@ typedef struct pool_worker_info {
     unsigned long long frames;    /* frames rendered */
     int pid;                      /* its render process, 0 when it renders in the daemon */
     int rebuilds;
+    unsigned long long frames_deferred; /* shaded with a stand-in program (render_prepare) */
+    unsigned long long prepared;  /* idle work done by render_prepare, as frames report it */
 } pool_worker_info;
 
 /* Starts the threads (contexts open in the background; see pool_info). NULL with err

@@ -6,6 +6,7 @@
 #include "rproc.h"
 #include "rproc_wire.h"
 
+#include <poll.h>
 #include <signal.h>
 #include <stdlib.h>
 #include <string.h>
@@ -95,8 +96,8 @@ int rproc_child_main(int argc, char **argv)
     char token[96];
     rp_token(token, sizeof token);
     if (argc < 2 || strcmp(argv[1], token) != 0) return RP_EXIT_WIRE; /* another build's parent */
-    if (argc != 5) {
-        fprintf(stderr, "primshade: --render-child TOKEN KIND SOFTWARE GPU_MESH_BYTES (internal)\n");
+    if (argc != 6) {
+        fprintf(stderr, "primshade: --render-child TOKEN KIND SOFTWARE GPU_MESH_BYTES DEFER (internal)\n");
         return 2;
     }
     /* a hung parent's child must not outlive it: the socket's end covers the rest */
@@ -104,7 +105,7 @@ int rproc_child_main(int argc, char **argv)
     if (getppid() == 1) return 1;
     int fd = RP_FD;
     gl_backend_desc bd = {.kind = (gl_backend_kind)atoi(argv[2]), .prefer_software = atoi(argv[3]) != 0};
-    render_desc rd = {.mesh_cache_bytes = (size_t)strtoull(argv[4], NULL, 10)};
+    render_desc rd = {.mesh_cache_bytes = (size_t)strtoull(argv[4], NULL, 10), .defer_specialised = atoi(argv[5]) != 0};
     ps_error err = {0};
     gl_context *gl = gl_backend_open(&bd, &err);
     render_ctx *r = gl ? render_create(gl, &rd, &err) : NULL;
@@ -125,6 +126,13 @@ int rproc_child_main(int argc, char **argv)
     rp_frame *f = malloc(sizeof *f);
     if (!f) status = 1;
     while (status == 0) {
+        /* idle (nothing from the parent yet): build the shading programs the last frames
+         * asked for, one at a time while nothing arrives (render_prepare) */
+        struct pollfd pfd = {.fd = fd, .events = POLLIN};
+        while (poll(&pfd, 1, 0) == 0) {
+            ps_error perr = {0};
+            if (render_prepare(r, &perr) <= 0) break;
+        }
         rp_head h;
         if (recv_all(fd, &h, sizeof h, 0)) break; /* the parent closed: done */
         if (h.magic != RP_MAGIC) {

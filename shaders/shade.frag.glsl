@@ -167,55 +167,59 @@ vec4 finish(vec4 premul)
     return p.a > 0.0 ? vec4(clamp(p.rgb / p.a, 0.0, 1.0), p.a) : vec4(0.0);
 }
 
-void main()
+// The feature bits of one layer (SF_* in core/render.c, in the order of the PS_F_*
+// defines above). shade_layer tests them with HAS(): its F is a constant at every call (a
+// layer's own bits when core/render.c unrolls the layers, the union of the PS_F_* defines
+// in the loop), so after inlining the compiler drops what a layer cannot reach, where a
+// test of a layer's uniforms would run both sides on llvmpipe.
+#define F_MAPS 1
+#define F_PROFILE 2
+#define F_MASK 4
+#define F_ANISO 8
+#define F_POINT 16
+#define F_MU 32
+#define F_CONCAVE 64
+#define F_CMAP 128
+#define F_ISO 256
+#define F_STEP 512
+#define F_SMOOTH 1024
+#define F_GEOM 2048
+#define F_ADD 4096
+#define F_OVER 8192
+#define PS_FEATURES (PS_F_MAPS * F_MAPS + PS_F_PROFILE * F_PROFILE + PS_F_MASK * F_MASK + \
+    PS_F_ANISO * F_ANISO + PS_F_POINT * F_POINT + PS_F_MU * F_MU + PS_F_CONCAVE * F_CONCAVE + \
+    PS_F_CMAP * F_CMAP + PS_F_ISO * F_ISO + PS_F_STEP * F_STEP + PS_F_SMOOTH * F_SMOOTH + \
+    PS_F_GEOM * F_GEOM + PS_F_ADD * F_ADD + PS_F_OVER * F_OVER)
+#define HAS(bit) ((F & (bit)) != 0)
+
+// The sample's values that every layer reads.
+struct Sample { vec3 pos; vec3 n; vec3 v; vec4 tm; vec2 uv; float kappa; vec3 t_meridian; };
+
+// Layer i (packed index) evaluated at the sample and composited over acc.
+void shade_layer(int i, int F, Sample S, inout vec4 acc, inout float iso_u)
 {
-    ivec2 c = ivec2(gl_FragCoord.xy);
-    vec4 bg = vec4(u_background.rgb * u_background.a, u_background.a);
-    uvec2 sf = texelFetch(u_surface, c, 0).xy;
-    if (!surface_on(sf)) { o_color = finish(bg); return; }   // off the mesh
-    vec3 pos = surface_position(sf, c);
-    vec3 n = surface_normal(sf);
-    vec4 tm = texelFetch(u_tangent, c, 0);
-    vec2 uv = texelFetch(u_uv, c, 0).xy;
-    float kappa = texelFetch(u_kappa, c, 0).r;
-    vec3 v = u_orthographic ? vec3(0.0, 0.0, 1.0) : normalize(-pos);
-
-    // Meridian tangent: normalize(Y - (Y.n) n), with X at the poles (as shading.c).
-    vec3 axis = abs(dot(u_up_view, n)) > 0.9999 ? u_x_view : u_up_view;
-    vec3 t_meridian = normalize(axis - dot(axis, n) * n);
-
-    vec4 acc = bg;   // premultiplied
-    float iso_u = 0.0;
-    for (int i = 0; i < u_nlayers; i++) {
-        Layer L = u_layers[i];
-        float alpha = L.a.x, tau0 = L.a.y, beta = L.a.z, gam = L.a.w;
-        float lambda = L.b.x, mu = L.b.y, chi = L.b.z, opacity = L.b.w;
-        bool step_ = L.flags.x != 0;
-#if PS_F_MAPS
-        if (L.fc.w > 0.5) {  // some parameter is mapped per pixel
-            alpha = clamp(param(L, 0, alpha, pos, uv), 0.0, 1.0);
-            tau0 = param(L, 1, tau0, pos, uv);
-            float f = param(L, 2, L.fc.x, pos, uv), cc = param(L, 3, L.fc.y, pos, uv);
-#if PS_F_PROFILE
-            if (L.map0.z != 0 || L.map0.w != 0) profile(f, max(cc, f), beta, gam, step_);
-#endif
-            lambda = clamp(param(L, 4, lambda, pos, uv), -0.999999, 0.999999);
-            mu = param(L, 5, mu, pos, uv);
-            chi = param(L, 6, chi, pos, uv);
-            opacity = clamp(param(L, 7, opacity, pos, uv), 0.0, 1.0);
-        }
-#endif
-#if PS_F_POINT
-        vec3 l = L.light.w > 0.5 ? normalize(L.light.xyz - pos) : normalize(L.light.xyz);
-#else
-        vec3 l = normalize(L.light.xyz);
-#endif
-        vec3 vv = v;
-#if PS_F_ANISO
+    Layer L = u_layers[i];
+    vec3 pos = S.pos, n = S.n, v = S.v;
+    float alpha = L.a.x, tau0 = L.a.y, beta = L.a.z, gam = L.a.w;
+    float lambda = L.b.x, mu = L.b.y, chi = L.b.z, opacity = L.b.w;
+    bool step_ = L.flags.x != 0;
+    if (HAS(F_MAPS) && L.fc.w > 0.5) {  // some parameter is mapped per pixel
+        alpha = clamp(param(L, 0, alpha, pos, S.uv), 0.0, 1.0);
+        tau0 = param(L, 1, tau0, pos, S.uv);
+        float f = param(L, 2, L.fc.x, pos, S.uv), cc = param(L, 3, L.fc.y, pos, S.uv);
+        if (HAS(F_PROFILE) && (L.map0.z != 0 || L.map0.w != 0)) profile(f, max(cc, f), beta, gam, step_);
+        lambda = clamp(param(L, 4, lambda, pos, S.uv), -0.999999, 0.999999);
+        mu = param(L, 5, mu, pos, S.uv);
+        chi = param(L, 6, chi, pos, S.uv);
+        opacity = clamp(param(L, 7, opacity, pos, S.uv), 0.0, 1.0);
+    }
+    vec3 l = HAS(F_POINT) && L.light.w > 0.5 ? normalize(L.light.xyz - pos) : normalize(L.light.xyz);
+    vec3 vv = v;
+    if (HAS(F_ANISO)) {
         vec3 h = l + v;
         if (lambda != 0.0 && alpha > 0.0 && dot(h, h) > 1e-12) {
             h = normalize(h);
-            vec3 t = (L.flags.z == 0 && tm.w > 0.5) ? tm.xyz : t_meridian;
+            vec3 t = (L.flags.z == 0 && S.tm.w > 0.5) ? S.tm.xyz : S.t_meridian;
             vec3 b = normalize(cross(n, t));
             float eta = (dot(l, v) + 1.0) * 0.5;
             float s = lambda >= 0.0 ? eta / (1.0 - lambda) + (1.0 - eta)
@@ -223,80 +227,85 @@ void main()
             vec3 ht = normalize(s * dot(h, t) * t + (1.0 / s) * dot(h, b) * b + dot(h, n) * n);
             vv = reflect(-l, ht);
         }
-#endif
-        vec3 r = reflect(-vv, n);
-        vec3 d = (1.0 - alpha) * n + alpha * r;
-        d = dot(d, d) > 1e-12 ? normalize(d) : n;
-#if PS_F_MU
-        float tau = tau0 + (mu != 0.0 ? mu * tanh(kappa * chi) : 0.0);
-#else
-        float tau = tau0;
-#endif
-        float u_raw = acos(clamp(dot(d, l), -1.0, 1.0)) - tau;
-#if PS_F_ISO
-        if (i == u_iso) iso_u = u_raw;
-#endif
-        float u = clamp(u_raw, 0.0, PI);
-        float I = 0.0;
-#if PS_F_STEP && PS_F_SMOOTH
-        if (step_) {
-#endif
-#if PS_F_STEP
-            I = u <= 0.0 ? 1.0 : 0.0;
-#endif
-#if PS_F_STEP && PS_F_SMOOTH
-        } else {
-#endif
-#if PS_F_SMOOTH
-            // beta + (1 - beta) cos u, written as 1 - (1 - beta) 2 sin^2(u/2) so that the
-            // large |beta| of small cut-offs does not cancel in float.
-            float sh = sin(0.5 * u);
-            float x = 1.0 - (1.0 - beta) * 2.0 * sh * sh;
-            I = x > 0.0 ? pow(x, gam) : 0.0;
-#endif
-#if PS_F_STEP && PS_F_SMOOTH
-        }
-#endif
-#if PS_F_GEOM
-        if (L.flags.w != 0) I *= (1.0 - alpha) + alpha * dot(n, l);
-#endif
-        I = clamp(I, 0.0, 1.0);
-        vec3 rc = vec3((u / PI) * (255.0 / 256.0) + 0.5 / 256.0, 0.5, float(2 * i));
-        vec4 K = texture(u_ramps, rc);
-#if PS_F_CONCAVE
-        if (L.fc.z > 1.5) {         // concave ramp: w = 1 convex (main ramp), 0 concave
-            float w = 0.5 * (1.0 + tanh(kappa * chi));
-            K = mix(texture(u_ramps, rc + vec3(0.0, 0.0, 1.0)), K, w);
-        }
-#endif
-#if PS_F_CMAP
-        if (L.fc.z > 0.5 && L.fc.z <= 1.5) {  // colours mapped per pixel: the two ends' ramps
-            K = mix(K, texture(u_ramps, rc + vec3(0.0, 0.0, 1.0)), map_weight(L.cmap.x, L.crange.xy, pos, uv));
-        }
-#endif
-        float as = I * opacity * K.a;
-        vec3 cs = K.rgb;
-        int mode = L.flags.y;
-#if PS_F_ADD && PS_F_OVER
-        if (mode == 1) {
-#endif
-#if PS_F_ADD
-            // add (plus-lighter)
-            acc = vec4(acc.rgb + as * cs, min(1.0, acc.a + as));
-#endif
-#if PS_F_ADD && PS_F_OVER
-        } else {
-#endif
-#if PS_F_OVER
-            float ab = acc.a;
-            vec3 cb = ab > 0.0 ? acc.rgb / ab : vec3(0.0);
-            vec3 mixed = (1.0 - ab) * cs + ab * blend_fn(mode, cb, cs);
-            acc = vec4(as * mixed + (1.0 - as) * acc.rgb, as + ab * (1.0 - as));
-#endif
-#if PS_F_ADD && PS_F_OVER
-        }
-#endif
     }
+    vec3 r = reflect(-vv, n);
+    vec3 d = (1.0 - alpha) * n + alpha * r;
+    d = dot(d, d) > 1e-12 ? normalize(d) : n;
+    float tau = tau0;
+    if (HAS(F_MU)) tau += mu != 0.0 ? mu * tanh(S.kappa * chi) : 0.0;
+    float u_raw = acos(clamp(dot(d, l), -1.0, 1.0)) - tau;
+    if (HAS(F_ISO) && i == u_iso) iso_u = u_raw;
+    float u = clamp(u_raw, 0.0, PI);
+    float I = 0.0;
+    if (HAS(F_STEP) && (!HAS(F_SMOOTH) || step_)) {
+        I = u <= 0.0 ? 1.0 : 0.0;
+    } else if (HAS(F_SMOOTH)) {
+        // beta + (1 - beta) cos u, written as 1 - (1 - beta) 2 sin^2(u/2) so that the
+        // large |beta| of small cut-offs does not cancel in float.
+        float sh = sin(0.5 * u);
+        float x = 1.0 - (1.0 - beta) * 2.0 * sh * sh;
+        I = x > 0.0 ? pow(x, gam) : 0.0;
+    }
+    if (HAS(F_GEOM) && L.flags.w != 0) I *= (1.0 - alpha) + alpha * dot(n, l);
+    I = clamp(I, 0.0, 1.0);
+    vec3 rc = vec3((u / PI) * (255.0 / 256.0) + 0.5 / 256.0, 0.5, float(2 * i));
+    vec4 K = texture(u_ramps, rc);
+    if (HAS(F_CONCAVE) && L.fc.z > 1.5) {  // concave ramp: w = 1 convex (main ramp), 0 concave
+        float w = 0.5 * (1.0 + tanh(S.kappa * chi));
+        K = mix(texture(u_ramps, rc + vec3(0.0, 0.0, 1.0)), K, w);
+    }
+    if (HAS(F_CMAP) && L.fc.z > 0.5 && L.fc.z <= 1.5) {  // colours mapped per pixel: the two ends' ramps
+        K = mix(K, texture(u_ramps, rc + vec3(0.0, 0.0, 1.0)), map_weight(L.cmap.x, L.crange.xy, pos, S.uv));
+    }
+    float as = I * opacity * K.a;
+    vec3 cs = K.rgb;
+    int mode = L.flags.y;
+    if (HAS(F_ADD) && (!HAS(F_OVER) || mode == 1)) {
+        // add (plus-lighter)
+        acc = vec4(acc.rgb + as * cs, min(1.0, acc.a + as));
+    } else if (HAS(F_OVER)) {
+        float ab = acc.a;
+        vec3 cb = ab > 0.0 ? acc.rgb / ab : vec3(0.0);
+        vec3 mixed = (1.0 - ab) * cs + ab * blend_fn(mode, cb, cs);
+        acc = vec4(as * mixed + (1.0 - as) * acc.rgb, as + ab * (1.0 - as));
+    }
+}
+
+void main()
+{
+    ivec2 c = ivec2(gl_FragCoord.xy);
+    vec4 bg = vec4(u_background.rgb * u_background.a, u_background.a);
+    uvec2 sf = texelFetch(u_surface, c, 0).xy;
+    if (!surface_on(sf)) { o_color = finish(bg); return; }   // off the mesh
+    Sample S;
+    S.pos = surface_position(sf, c);
+    S.n = surface_normal(sf);
+    // the tangent and UV planes are written only for the styles that read them (render.c):
+    // fetched only then, never as unwritten texels
+#if PS_F_ANISO
+    S.tm = texelFetch(u_tangent, c, 0);
+#else
+    S.tm = vec4(0.0);
+#endif
+#if PS_F_MASK
+    S.uv = texelFetch(u_uv, c, 0).xy;
+#else
+    S.uv = vec2(0.0);
+#endif
+    S.kappa = texelFetch(u_kappa, c, 0).r;
+    S.v = u_orthographic ? vec3(0.0, 0.0, 1.0) : normalize(-S.pos);
+    // Meridian tangent: normalize(Y - (Y.n) n), with X at the poles (as shading.c).
+    vec3 axis = abs(dot(u_up_view, S.n)) > 0.9999 ? u_x_view : u_up_view;
+    S.t_meridian = normalize(axis - dot(axis, S.n) * S.n);
+
+    vec4 acc = bg;   // premultiplied
+    float iso_u = 0.0;
+#ifdef PS_UNROLLED
+    // core/render.c: PS_UNROLLED is the number of layers, PS_LAYERS the calls with each one's bits
+    PS_LAYERS
+#else
+    for (int i = 0; i < u_nlayers; i++) shade_layer(i, PS_FEATURES, S, acc, iso_u);
+#endif
 #if PS_F_ISO
     if (u_iso >= 0) {
         // Isolines of u at k pi / count, k = 0..count-1 (k = 0 is the edge of the extent,

@@ -138,6 +138,31 @@ class RenderProcesses(unittest.TestCase):
             self.assertFalse(alive(pid), "the hung process was killed")
             self.assertEqual(d.render(small_style(width=19, height=16)).status, 200)
 
+    def test_idle_workers_build_the_programs_frames_asked_for(self):
+        # A layer structure new to a worker is shaded by a stand-in (the program for the
+        # style's features, the layers in a loop); the program specialised to each layer
+        # is built when the worker is idle (render_prepare), in the render process and in
+        # the daemon alike, and the frames after use it: the same pixels, one deferred frame.
+        style = small_style(layers=[
+            {"extent": 180, "color": "#203040"},
+            {"falloff": 40, "cutoff": 110, "enhancement": 20, "color": "#c08040"},
+            {"falloff": 0, "cutoff": 0, "extent": 20, "specularity": 1, "color": "#ffffff", "blend": "add"},
+        ])
+        for mode in ([], ["--no-render-processes"]):
+            with self.subTest(mode=mode or "render processes"), Daemon("--workers", "1", *mode) as d:
+                wait_worker(d, 0, lambda w: w["state"] == "ready")
+                first = d.render(dict(style, time=0))
+                self.assertEqual(first.status, 200, first.body)
+                self.assertEqual(d.metric("primshade_frames_deferred"), 1)
+                time.sleep(1.5)  # idle: the worker builds the program the frame asked for
+                second = d.render(dict(style, time=1))
+                self.assertEqual(second.status, 200, second.body)
+                self.assertEqual(d.metric("primshade_frames_deferred"), 1, "the second frame is specialised")
+                self.assertGreaterEqual(d.metric("primshade_render_prepared"), 1, d.log())
+                a, b = decode_png(first.body), decode_png(second.body)
+                self.assertLessEqual(max(abs(x - y) for x, y in zip(a.pixels, b.pixels)), 1)
+                self.assertGreater(sum(a.pixels[0::a.channels]), 0)
+
     def test_render_processes_end_with_the_daemon(self):
         for sig in (signal.SIGTERM, signal.SIGKILL):
             d = Daemon("--workers", "2").start()

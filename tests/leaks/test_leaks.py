@@ -10,10 +10,14 @@ memory error, outside the named driver internals of valgrind.supp.
   render of it, a bad upload, deletes, static files, errors, a client that hangs up in
   the middle of an upload; then SIGTERM (the leak check runs at exit).
 
-Why these settings: valgrind with Mesa's llvmpipe spends minutes compiling shaders with
-LLVM, so the renders use softpipe (GALLIUM_DRIVER=softpipe: the same GL calls through
-the same code of ours, interpreted instead of compiled; it renders the same pixels at
-these sizes) through OSMesa, at 24 to 48 pixels. Mesh imports of the daemon run in a
+Why these settings: the renders use llvmpipe, the driver the service runs on
+(GALLIUM_DRIVER=llvmpipe), through OSMesa, at 24 to 48 pixels; under valgrind its LLVM
+compiles make the test take about two minutes. softpipe (Mesa's interpreter) took one
+until the shading programs were unrolled per layer: its translation of them to TGSI
+reads an uninitialised stack value in Mesa 22.3 (27 reports at the first draw of each
+program, whatever the frame size; the pixels are right, and llvmpipe reports nothing), a
+driver internal that a suppression of every uninitialised use inside OSMesa would have
+had to hide along with ours. Mesh imports of the daemon run in a
 child process that valgrind does not follow (--trace-children=no): the importer is
 checked in-process by the thumbnails run instead.
 
@@ -48,7 +52,7 @@ def tiny(mesh="builtin:torus", size=24):
 
 def env():
     e = dict(os.environ)
-    e.update({"GALLIUM_DRIVER": "softpipe", "XDG_RUNTIME_DIR": e.get("XDG_RUNTIME_DIR", "/tmp"),
+    e.update({"GALLIUM_DRIVER": "llvmpipe", "XDG_RUNTIME_DIR": e.get("XDG_RUNTIME_DIR", "/tmp"),
               "MESA_SHADER_CACHE_DISABLE": "true"})
     e.pop("ASAN_OPTIONS", None)
     return e

@@ -7,7 +7,12 @@
  * absolute difference below 0.5/255: room for a different Mesa build's rounding, not for
  * a changed model. On failure the render and an amplified difference image are written
  * to $PS_TEST_OUT/golden/. PS_UPDATE_GOLDEN=1 rewrites the references instead, or a
- * comma-separated list of labels only those (review them before committing). */
+ * comma-separated list of labels only those (review them before committing).
+ *
+ * Each style is also rendered with the unspecialised shading program (every feature on,
+ * the layers in a loop: render_options.unspecialised), which must give the same pixels
+ * as the program specialised to the style (core/render.c): at most SPEC_MAX_DIFF per
+ * channel. Specialising must only remove code that the style cannot reach. */
 #include "testutil.h"
 
 #include <dirent.h>
@@ -19,6 +24,8 @@
 #include "image.h"
 #include "render.h"
 #include "style.h"
+
+#define SPEC_MAX_DIFF 1
 
 static gl_context *ctx;
 static render_ctx *rc;
@@ -50,7 +57,21 @@ static int check_one(const char *json_path, const char *png_path, const char *la
     if (strncmp(s.mesh, "builtin:", 8) != 0 || !m) fail_msg("%s: golden styles use built-in meshes", json_path);
     uint8_t *px = NULL;
     if (render_frame(rc, &s, m, s.mesh, NULL, &px, NULL, &err) != PS_OK) fail_msg("%s: %s", json_path, err.message);
+    uint8_t *plain = NULL;
+    if (render_frame(rc, &s, m, s.mesh, &(render_options){.unspecialised = 1}, &plain, NULL, &err) != PS_OK)
+        fail_msg("%s (unspecialised): %s", json_path, err.message);
     mesh_free(m);
+    size_t spec_differ = 0;
+    int spec_max = 0;
+    for (size_t i = 0; i < (size_t)s.width * (size_t)s.height * 4; i++) {
+        int d = abs((int)px[i] - (int)plain[i]);
+        spec_differ += d != 0;
+        if (d > spec_max) spec_max = d;
+    }
+    free(plain);
+    if (spec_max > SPEC_MAX_DIFF)
+        fail_msg("%s: the specialised program differs from the unspecialised one by up to %d/255 (%zu values)", label,
+                 spec_max, spec_differ);
     /* PS_UPDATE_GOLDEN=1 rewrites every reference; a comma-separated list of labels
      * (e.g. "knot-anisotropic,preset-gold") rewrites only those. */
     const char *update = getenv("PS_UPDATE_GOLDEN");
@@ -83,7 +104,9 @@ static int check_one(const char *json_path, const char *png_path, const char *la
     }
     double mean = sum / (double)n;
     int ok = over <= n / 1000 && mean < 0.5;
-    print_message("  %-28s %zu values over 6/255, mean |diff| %.3f/255%s\n", label, over, mean, ok ? "" : "  FAIL");
+    print_message("  %-28s %zu values over 6/255, mean |diff| %.3f/255; against unspecialised: %zu values differ, "
+                  "by at most %d%s\n",
+                  label, over, mean, spec_differ, spec_max, ok ? "" : "  FAIL");
     if (!ok) {
         char path[1024];
         const char *dir = tu_out_dir("golden");

@@ -2,8 +2,10 @@
  * gives the gradient its formula predicts, a facing mapping changes the render between
  * front and back views, a mask localises an effect to its white region, isolines land on
  * the reference's level sets of u, keyframes render as their interpolated constants, the
- * illumination frame turns world lights, a concave ramp only shows in concavities, and the
- * curvature pass measures kappa = 1/r on a sphere. */
+ * illumination frame turns world lights, a concave ramp only shows in concavities, the
+ * curvature pass measures kappa = 1/r on a sphere, and a context that defers its
+ * specialised programs shades a style's first frame with the unspecialised one (the same
+ * pixels) until render_prepare, or a second frame, builds them. */
 #include "testutil.h"
 
 #include <math.h>
@@ -347,6 +349,76 @@ static void test_curvature_is_one_over_radius(void **state)
     }
 }
 
+/* render_desc.defer_specialised: the first frame of a layer structure shades with a
+ * stand-in (the program for its features, the layers in a loop), render_prepare then
+ * builds (and primes) the program specialised to each layer, and the frames after use it,
+ * with the same pixels; a structure asked for twice before render_prepare is built by its
+ * second frame. A context without deferral builds it in the first frame. */
+static void test_deferred_specialisation(void **state)
+{
+    (void)state;
+    ps_error err = {0};
+    gl_context *g = gl_backend_open(&(gl_backend_desc){.kind = GL_BACKEND_EGL}, &err);
+    if (!g) fail_msg("%s", err.message);
+    render_ctx *d = render_create(g, &(render_desc){.defer_specialised = 1}, &err);
+    if (!d) fail_msg("%s", err.message);
+    const char *fmt = "{\"mesh\": \"builtin:blob\", \"width\": 96, \"height\": 96, \"antialias\": %d,"
+                      "\"layers\": [{\"extent\": 180, \"color\": \"#203040\"},"
+                      "{\"falloff\": 40, \"cutoff\": 110, \"enhancement\": 20, \"color\": \"#c08040\"},"
+                      "{\"falloff\": 0, \"cutoff\": 0, \"extent\": 20, \"specularity\": 1, \"color\": \"#ffffff\","
+                      "\"blend\": \"%s\"}]}";
+    char json[768];
+    style *s = malloc(sizeof *s);
+    mesh *m = mesh_builtin("blob", 0, &err);
+    assert_non_null(m);
+    const struct { int aa; const char *blend; } cases[] = {{2, "add"}, {1, "screen"}};
+    for (size_t c = 0; c < 2; c++) {
+        snprintf(json, sizeof json, fmt, cases[c].aa, cases[c].blend);
+        if (style_parse(json, strlen(json), NULL, s, &err) != PS_OK) fail_msg("%s: %s", err.path, err.message);
+        uint8_t *a = NULL, *b = NULL, *e = NULL;
+        render_timing t = {0};
+        assert_int_equal(render_frame(d, s, m, "builtin:blob", NULL, &a, &t, &err), PS_OK);
+        assert_int_equal(t.deferred, 1);
+        int work = 0;
+        while (render_prepare(d, &err) == 1) work++; /* the pending program, then once the warm-up */
+        assert_true(work >= 1);
+        assert_int_equal(render_prepare(d, &err), 0);
+        assert_int_equal(render_frame(d, s, m, "builtin:blob", NULL, &b, &t, &err), PS_OK);
+        assert_int_equal(t.deferred, 0);
+        assert_true(gl_backend_make_current(ctx)); /* each render_ctx with its own context current */
+        if (render_frame(rc, s, m, "builtin:blob", NULL, &e, &t, &err) != PS_OK) fail_msg("%s", err.message);
+        assert_true(gl_backend_make_current(g));
+        assert_int_equal(t.deferred, 0); /* not deferring: built at once */
+        int maxd = 0, lit = 0;
+        for (int i = 0; i < s->width * s->height * 4; i++) {
+            maxd = abs(a[i] - b[i]) > maxd ? abs(a[i] - b[i]) : maxd;
+            maxd = abs(b[i] - e[i]) > maxd ? abs(b[i] - e[i]) : maxd;
+            lit += i % 4 == 0 && a[i] > 150;
+        }
+        assert_true(maxd <= 1);
+        assert_true(lit > 50); /* the highlight and the ramp are there */
+        free(a), free(b), free(e);
+    }
+    /* a new structure asked for twice before render_prepare: the second frame builds it */
+    snprintf(json, sizeof json, "{\"mesh\": \"builtin:blob\", \"width\": 96, \"height\": 96,"
+                                "\"layers\": [{\"falloff\": 30, \"cutoff\": 90, \"color\": \"#c08040\"}]}");
+    if (style_parse(json, strlen(json), NULL, s, &err) != PS_OK) fail_msg("%s: %s", err.path, err.message);
+    uint8_t *a = NULL;
+    render_timing t = {0};
+    assert_int_equal(render_frame(d, s, m, "builtin:blob", NULL, &a, &t, &err), PS_OK);
+    assert_int_equal(t.deferred, 1);
+    free(a);
+    assert_int_equal(render_frame(d, s, m, "builtin:blob", NULL, &a, &t, &err), PS_OK);
+    assert_int_equal(t.deferred, 0);
+    free(a);
+    assert_int_equal(render_prepare(d, &err), 0);
+    mesh_free(m);
+    free(s);
+    render_destroy(d);
+    gl_backend_close(g);
+    assert_true(gl_backend_make_current(ctx));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -354,6 +426,7 @@ int main(void)
         cmocka_unit_test(test_mask_localises),        cmocka_unit_test(test_isolines_on_level_sets),
         cmocka_unit_test(test_keys_render_as_constants), cmocka_unit_test(test_illumination_frame),
         cmocka_unit_test(test_concave_ramp),          cmocka_unit_test(test_curvature_is_one_over_radius),
+        cmocka_unit_test(test_deferred_specialisation),
     };
     return cmocka_run_group_tests_name("variations_render", tests, setup, teardown);
 }
