@@ -219,7 +219,9 @@ static void *worker_main(void *arg)
                  * time while no job comes (a render process does the same on its side) */
                 pthread_mutex_unlock(&p->lock);
                 ps_error perr = {0};
-                prepared = render_prepare(rd.r, &perr) <= 0;
+                int done = render_prepare(rd.r, &perr);
+                if (done < 0) fprintf(stderr, "primshade: worker %d: idle work failed: %s\n", w->index, perr.message);
+                prepared = done <= 0;
                 pthread_mutex_lock(&p->lock);
                 continue;
             }

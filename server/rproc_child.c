@@ -131,7 +131,9 @@ int rproc_child_main(int argc, char **argv)
         struct pollfd pfd = {.fd = fd, .events = POLLIN};
         while (poll(&pfd, 1, 0) == 0) {
             ps_error perr = {0};
-            if (render_prepare(r, &perr) <= 0) break;
+            int done = render_prepare(r, &perr);
+            if (done < 0) fprintf(stderr, "primshade-render: idle work failed: %s\n", perr.message);
+            if (done <= 0) break;
         }
         rp_head h;
         if (recv_all(fd, &h, sizeof h, 0)) break; /* the parent closed: done */
