@@ -29,6 +29,7 @@
 #include "meshcache.h"
 #include "meshref.h"
 #include "render.h"
+#include "rproc.h"
 #include "sandbox.h"
 #include "style.h"
 
@@ -459,6 +460,7 @@ int cli_bench(int argc, char **argv)
 
     /* the context, once */
     double tc0 = now_ms();
+    rproc_tune_malloc(); /* the settings the render processes run with */
     gl = gl_backend_open(&bd, &err);
     if (!gl) {
         meshcache_release(mc, mesh_);

@@ -15,6 +15,7 @@
 #include "maskref.h"
 #include "meshref.h"
 #include "render.h"
+#include "rproc.h"
 #include "style.h"
 
 char *cli_read_all(const char *path, size_t *len)
@@ -193,6 +194,7 @@ int cli_render(int argc, char **argv)
         goto done;
     }
     render_options ro = {.masks = masks.masks, .nmasks = masks.n};
+    rproc_tune_malloc();
     ctx = gl_backend_open(&bd, &err);
     if (!ctx) {
         print_error("GL", &err);

@@ -74,4 +74,20 @@ void rproc_close(rproc *rp);
  * with the socket on fd 3. Returns the exit status. */
 int rproc_child_main(int argc, char **argv);
 
+/* The allocator settings of a process that draws frames: the render process, and the
+ * commands that render in process (render, bench, thumbnails, serve with the contexts in
+ * its threads). glibc's malloc returns the top of its heap to the kernel once more than
+ * a trim threshold is free there, a threshold that it moves by itself up to twice the
+ * largest mmapped block freed; a frame whose driver buffers (llvmpipe's vertex output of
+ * a large mesh, the pixels of a large frame) free just past it then gives the memory
+ * back and faults it in again on the next frame: 360,000 more page faults over 45
+ * frames of a 110k-triangle mesh, 1.15-1.25x the frame (docs/PERFORMANCE.md). Fixed
+ * thresholds instead: blocks up to RPROC_MMAP_THRESHOLD come from the heap, and up to
+ * RPROC_TRIM_THRESHOLD free at its top stays there. Nothing is changed when
+ * GLIBC_TUNABLES names a malloc setting (the person running it chose) or off glibc.
+ * Returns whether the settings were applied. Call once, early. */
+#define RPROC_MMAP_THRESHOLD (16 << 20)
+#define RPROC_TRIM_THRESHOLD (32 << 20)
+bool rproc_tune_malloc(void);
+
 #endif

@@ -6,6 +6,9 @@
 #include "rproc.h"
 #include "rproc_wire.h"
 
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 #include <poll.h>
 #include <signal.h>
 #include <stdlib.h>
@@ -91,6 +94,17 @@ out:
     return rc;
 }
 
+bool rproc_tune_malloc(void)
+{
+#ifdef __GLIBC__
+    const char *t = getenv("GLIBC_TUNABLES");
+    if (t && strstr(t, "glibc.malloc.")) return false;
+    return mallopt(M_MMAP_THRESHOLD, RPROC_MMAP_THRESHOLD) == 1 && mallopt(M_TRIM_THRESHOLD, RPROC_TRIM_THRESHOLD) == 1;
+#else
+    return false;
+#endif
+}
+
 int rproc_child_main(int argc, char **argv)
 {
     char token[96];
@@ -103,6 +117,7 @@ int rproc_child_main(int argc, char **argv)
     /* a hung parent's child must not outlive it: the socket's end covers the rest */
     prctl(PR_SET_PDEATHSIG, SIGKILL);
     if (getppid() == 1) return 1;
+    rproc_tune_malloc();
     int fd = RP_FD;
     gl_backend_desc bd = {.kind = (gl_backend_kind)atoi(argv[2]), .prefer_software = atoi(argv[3]) != 0};
     render_desc rd = {.mesh_cache_bytes = (size_t)strtoull(argv[4], NULL, 10), .defer_specialised = atoi(argv[5]) != 0};

@@ -47,6 +47,7 @@
 #include "image.h"
 #include "mesh.h"
 #include "render.h"
+#include "rproc.h"
 #include "sha256.h"
 #include "style.h"
 #include "thumb_client.h"
@@ -399,6 +400,7 @@ static void *thumb_gl_thread(void *arg)
 {
     thumb_gl *g = arg;
     thumb_run *R = g->run;
+    rproc_tune_malloc();
     g->ctx = gl_backend_open(&R->o->backend, &g->err);
     if (g->ctx) {
         g->r = render_create(g->ctx, NULL, &g->err);

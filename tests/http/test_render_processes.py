@@ -9,7 +9,7 @@ import time
 import unittest
 
 sys.path.insert(0, os.path.dirname(__file__))
-from psdaemon import Daemon, decode_png, small_style  # noqa: E402
+from psdaemon import ASSIMP_MODELS, Daemon, decode_png, small_style  # noqa: E402
 
 
 def alive(pid):
@@ -40,6 +40,11 @@ def wait_worker(d, index, pred, timeout=30):
             return w
         time.sleep(0.02)
     raise AssertionError("worker %d never reached the state wanted: %r\n%s" % (index, w, d.log()))
+
+
+def minor_faults(pid):
+    with open("/proc/%d/stat" % pid) as f:
+        return int(f.read().rsplit(")", 1)[1].split()[7])
 
 
 def exe_of(pid):
@@ -162,6 +167,40 @@ class RenderProcesses(unittest.TestCase):
                 a, b = decode_png(first.body), decode_png(second.body)
                 self.assertLessEqual(max(abs(x - y) for x, y in zip(a.pixels, b.pixels)), 1)
                 self.assertGreater(sum(a.pixels[0::a.channels]), 0)
+
+    def test_frames_of_a_large_mesh_do_not_fault_memory_in_again(self):
+        # The process that draws sets malloc's thresholds (rproc_tune_malloc): with glibc's
+        # moving ones, the driver's buffers for a 110k-triangle mesh are given back to the
+        # kernel after each frame and faulted in again by the next: 6,000-6,900 page faults
+        # a frame here (1.15-1.25x the frame). With the settings a render process faults
+        # none; the daemon with the contexts in its threads 30-1,800 (its HTTP threads
+        # fault their buffers in, and the worker's arena is shared with them).
+        glb = os.path.join(ASSIMP_MODELS, "glTF2", "2CylinderEngine-glTF-Binary", "2CylinderEngine.glb")
+        with open(glb, "rb") as f:
+            data = f.read()
+        style = small_style(width=256, height=256, antialias=2, layers=[
+            {"extent": 180, "color": "#203040"},
+            {"falloff": 40, "cutoff": 110, "enhancement": 20, "color": "#c08040"},
+        ])
+        for mode in ([], ["--no-render-processes"]):
+            with self.subTest(mode=mode or "render processes"), \
+                    Daemon("--workers", "1", "--cache-bytes", "0", *mode) as d:
+                up = d.post("/v1/meshes", data, headers={"Content-Type": "model/gltf-binary"})
+                self.assertIn(up.status, (200, 201), up.body)
+                st = dict(style, mesh=up.json()["id"])
+                w = wait_worker(d, 0, lambda w: w["state"] == "ready")
+                pid = w["pid"] if not mode else d.proc.pid
+                for i in range(4):  # the mesh's upload, the programs, the heap's first growth
+                    self.assertEqual(d.render(dict(st, time=i)).status, 200)
+                time.sleep(1.5)     # the idle worker's specialised program, then steady frames
+                self.assertEqual(d.render(dict(st, time=9)).status, 200)
+                f0, n = minor_faults(pid), 8
+                for i in range(n):
+                    self.assertEqual(d.render(dict(st, time=10 + i)).status, 200)
+                per_frame = (minor_faults(pid) - f0) / n
+                if os.environ.get("PS_SANITIZED"):
+                    continue  # ASan's allocator replaces glibc's (and ignores mallopt)
+                self.assertLess(per_frame, 2500 if mode else 200, "page faults a frame of the 110k-triangle mesh")
 
     def test_render_processes_end_with_the_daemon(self):
         for sig in (signal.SIGTERM, signal.SIGKILL):

@@ -8,7 +8,8 @@
 # How: every test gets ASAN_OPTIONS/UBSAN_OPTIONS with log_path= in one folder (appended
 # to its ENVIRONMENT, so these values win over PS_TEST_ENV's); sanitizers/clear empties the
 # folder first and sanitizers/reports, run after every other test, fails listing each
-# report found there (tests/sanitizers/check_reports.py).
+# report found there (tests/sanitizers/check_reports.py). PS_SANITIZED=1 tells a test that
+# its binaries run on ASan's allocator (for the one that measures glibc malloc's page faults).
 #
 # Leaks are not checked here (detect_leaks=0): LeakSanitizer reports every block that a
 # library which glvnd or OpenImageIO dlclose()s at exit still pointed to (its globals are
@@ -27,6 +28,7 @@ if(PRIMSHADE_SANITIZE)
     set_property(TEST ${t} APPEND PROPERTY FIXTURES_REQUIRED ps_sanitizer_reports)
     set_property(TEST ${t} APPEND PROPERTY ENVIRONMENT
       "ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:log_path=${PS_SAN_REPORTS}/asan"
-      "UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1:log_path=${PS_SAN_REPORTS}/ubsan")
+      "UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1:log_path=${PS_SAN_REPORTS}/ubsan"
+      "PS_SANITIZED=1")
   endforeach()
 endif()
