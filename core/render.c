@@ -40,6 +40,8 @@ const char *ps_shader_source(const char *name); /* generated: shaders/ embedded 
 #define MAX_SAMPLES (64L * 1024 * 1024)  /* width*height*antialias^2 cap, see docs/RENDERING.md */
 #define DEG2RAD (3.14159265358979323846 / 180.0)
 #define SHADE_VARIANTS 32 /* specialised shading programs kept per context */
+#define GEOM_TANGENT 1 /* r->prog_geom's index bits: the planes its geometry pass writes */
+#define GEOM_UV 2
 #define SHADE_UNROLL_MAX 8 /* more enabled layers than this: a loop (its compile grows with the layers) */
 #define SHADE_PENDING 8   /* programs waiting for render_prepare, per context */
 
@@ -106,9 +108,10 @@ typedef struct target {
 struct render_ctx {
     gl_context *ctx;
     GladGLContext *gl;
-    GLuint prog_geom, prog_curv, prog_resolve, prog_flat;
+    /* prog_geom[GEOM_TANGENT | GEOM_UV]: the geometry pass with the planes a style reads */
+    GLuint prog_geom[4], prog_curv, prog_resolve, prog_flat;
     struct {
-        GLint g_view, g_proj, f_view, f_proj;
+        GLint g_view[4], g_proj[4], f_view, f_proj;
         GLint k_surface, k_unproject, k_ortho, k_stride, k_spp;
         GLint r_color, r_aa, r_height;
     } loc;
@@ -180,12 +183,13 @@ static GLuint compile(GladGLContext *gl, GLenum type, const char *name, const ch
     return s;
 }
 
-static GLuint program_defs(GladGLContext *gl, const char *vs_name, const char *fs_name, const char *fs_defines,
+/* defines (may be NULL) go into both stages. */
+static GLuint program_defs(GladGLContext *gl, const char *vs_name, const char *fs_name, const char *defines,
                            ps_error *err)
 {
-    GLuint vs = compile(gl, GL_VERTEX_SHADER, vs_name, NULL, err);
+    GLuint vs = compile(gl, GL_VERTEX_SHADER, vs_name, defines, err);
     if (!vs) return 0;
-    GLuint fs = compile(gl, GL_FRAGMENT_SHADER, fs_name, fs_defines, err);
+    GLuint fs = compile(gl, GL_FRAGMENT_SHADER, fs_name, defines, err);
     if (!fs) {
         gl->DeleteShader(vs);
         return 0;
@@ -318,16 +322,23 @@ static void release(render_ctx *r);
 static bool create_resources(render_ctx *r, ps_error *err)
 {
     GladGLContext *gl = r->gl;
-    if (!(r->prog_geom = program(gl, "geometry.vert.glsl", "geometry.frag.glsl", err)) ||
-        !(r->prog_flat = program(gl, "geometry.vert.glsl", "flat.frag.glsl", err)) ||
+    for (int i = 0; i < 4; i++) {
+        char defs[64];
+        snprintf(defs, sizeof defs, "#define PS_G_TANGENT %d\n#define PS_G_UV %d\n", !!(i & GEOM_TANGENT),
+                 !!(i & GEOM_UV));
+        if (!(r->prog_geom[i] = program_defs(gl, "geometry.vert.glsl", "geometry.frag.glsl", defs, err)))
+            return false;
+        r->loc.g_view[i] = gl->GetUniformLocation(r->prog_geom[i], "u_view");
+        r->loc.g_proj[i] = gl->GetUniformLocation(r->prog_geom[i], "u_proj");
+    }
+    if (!(r->prog_flat = program_defs(gl, "geometry.vert.glsl", "flat.frag.glsl",
+                                      "#define PS_G_TANGENT 0\n#define PS_G_UV 0\n", err)) ||
         !(r->prog_curv = program(gl, "fullscreen.vert.glsl", "curvature.frag.glsl", err)) ||
         shade_build(gl, &(shade_key){.features = SF_ALL, .nl = -1}, &r->shade[0], err) != PS_OK ||
         !(r->prog_resolve = program(gl, "fullscreen.vert.glsl", "resolve.frag.glsl", err)))
         return false;
     r->nshade = 1;
 #define LOC(field, prog, name) r->loc.field = gl->GetUniformLocation(r->prog, name)
-    LOC(g_view, prog_geom, "u_view");
-    LOC(g_proj, prog_geom, "u_proj");
     LOC(f_view, prog_flat, "u_view");
     LOC(f_proj, prog_flat, "u_proj");
     LOC(k_surface, prog_curv, "u_surface");
@@ -1106,9 +1117,10 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         gl->ClearBufferfv(GL_COLOR, 1, zero_f);
         gl->ClearBufferfv(GL_COLOR, 2, zero_f);
         gl->ClearBufferfv(GL_DEPTH, 0, &one);
-        gl->UseProgram(r->prog_geom);
-        gl->UniformMatrix4fv(r->loc.g_view, 1, GL_FALSE, cam.view);
-        gl->UniformMatrix4fv(r->loc.g_proj, 1, GL_FALSE, cam.proj);
+        const int gi = ((features & SF_ANISO) ? GEOM_TANGENT : 0) | ((features & SF_MASK) ? GEOM_UV : 0);
+        gl->UseProgram(r->prog_geom[gi]);
+        gl->UniformMatrix4fv(r->loc.g_view[gi], 1, GL_FALSE, cam.view);
+        gl->UniformMatrix4fv(r->loc.g_proj[gi], 1, GL_FALSE, cam.proj);
         gl->BindVertexArray(g->vao);
         gl->DrawElements(GL_TRIANGLES, g->count, GL_UNSIGNED_INT, NULL);
         if (timing) wait_idle(r);
@@ -1263,8 +1275,9 @@ static void release(render_ctx *r)
     for (int i = 0; i < r->nmeshes; i++) free_gpu_mesh(gl, &r->meshes[i]);
     free(r->meshes);
     free_target(gl, &r->t);
-    GLuint progs[] = {r->prog_geom, r->prog_curv, r->prog_resolve, r->prog_flat};
-    for (int i = 0; i < 4; i++)
+    GLuint progs[] = {r->prog_geom[0], r->prog_geom[1], r->prog_geom[2], r->prog_geom[3],
+                      r->prog_curv, r->prog_resolve, r->prog_flat};
+    for (int i = 0; i < (int)(sizeof progs / sizeof progs[0]); i++)
         if (progs[i]) gl->DeleteProgram(progs[i]);
     for (int i = 0; i < SHADE_VARIANTS; i++)
         if (r->shade[i].prog) gl->DeleteProgram(r->shade[i].prog);
