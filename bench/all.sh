@@ -101,7 +101,7 @@ if [ -n "${BASELINE:-}" ] && part compare; then
     bins="baseline=$BASELINE current=$PRIMSHADE"
     [ -n "${CANDIDATE:-}" ] && bins="$bins candidate=$CANDIDATE"
     : > "$OUT/compare.md"
-    for wl in six-256 one-256 six-1600; do
+    for wl in six-256 one-256 six-1600 six-engine; do
         echo "**$wl** (ms, medians of $RUNS frames, median of 3 interleaved rounds)" >> "$OUT/compare.md"
         echo >> "$OUT/compare.md"
         # shellcheck disable=SC2086
