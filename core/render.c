@@ -36,7 +36,7 @@ const char *ps_shader_source(const char *name); /* generated: shaders/ embedded 
 
 #define RAMP_WIDTH 256
 #define RAMP_ROWS (2 * STYLE_MAX_LAYERS) /* two per layer: main and alternate/concave */
-#define LAYER_FLOATS 68                  /* 17 vec4 of the std140 Layer struct */
+#define LAYER_FLOATS 72                  /* 18 vec4 of the std140 Layer struct */
 #define MAX_SAMPLES (64L * 1024 * 1024)  /* width*height*antialias^2 cap, see docs/RENDERING.md */
 #define DEG2RAD (3.14159265358979323846 / 180.0)
 #define SHADE_VARIANTS 32 /* specialised shading programs kept per context */
@@ -48,7 +48,7 @@ const char *ps_shader_source(const char *name); /* generated: shaders/ embedded 
 /* The shader's features (PS_F_* in shade.frag.glsl), in bit order. */
 static const char *const shade_feature_names[] = {
     "MAPS", "PROFILE", "MASK", "ANISO",  "POINT", "MU",  "CONCAVE",
-    "CMAP", "ISO",     "STEP", "SMOOTH", "GEOM",  "ADD", "OVER",
+    "CMAP", "ISO",     "STEP", "SMOOTH", "GEOM",  "ADD", "OVER", "RAMP",
 };
 enum {
     SF_MAPS = 1u << 0,
@@ -65,7 +65,8 @@ enum {
     SF_GEOM = 1u << 11,
     SF_ADD = 1u << 12,
     SF_OVER = 1u << 13,
-    SF_ALL = (1u << 14) - 1,
+    SF_RAMP = 1u << 14, /* the colour varies along u: the ramp texture is read */
+    SF_ALL = (1u << 15) - 1,
 };
 
 /* What a shading program is specialised to: the union of the layers' features, and each
@@ -777,16 +778,21 @@ static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *
         float ramp[RAMP_WIDTH * 4];
         fill_ramp(L->stops, L->nstops, 0, ramp);
         upload_ramp(r, 2 * n, ramp);
+        /* one colour along the whole ramp: the shader takes it from the block (b[68..71])
+         * instead of a filtered lookup per sample, unless a second ramp is mixed in */
+        memcpy(b + 68, ramp, 4 * sizeof *b);
+        for (int x = 1; x < RAMP_WIDTH && !(f & SF_RAMP); x++)
+            if (memcmp(ramp + 4 * x, ramp, 4 * sizeof *ramp) != 0) f |= SF_RAMP;
         const style_color_vary *cm = NULL;
         for (int k = 0; k < L->nstops && !cm; k++)
             if (L->stops[k].vary.kind == STYLE_VARY_MAP) cm = &L->stops[k].vary;
         if (L->nconcave > 0) {
-            f |= SF_CONCAVE;
+            f |= SF_CONCAVE | SF_RAMP;
             b[18] = 2;
             fill_ramp(L->concave, L->nconcave, 0, ramp);
             upload_ramp(r, 2 * n + 1, ramp);
         } else if (cm) {
-            f |= SF_CMAP | (cm->map.by == STYLE_BY_MASK ? SF_MASK : 0);
+            f |= SF_CMAP | SF_RAMP | (cm->map.by == STYLE_BY_MASK ? SF_MASK : 0);
             b[18] = 1;
             int cc[4] = {map_code(&cm->map), 0, 0, 0};
             memcpy(b + 60, cc, sizeof cc);

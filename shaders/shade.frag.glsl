@@ -63,6 +63,9 @@
 #ifndef PS_F_OVER
 #define PS_F_OVER 1     // some layer blends with alpha, multiply or screen
 #endif
+#ifndef PS_F_RAMP
+#define PS_F_RAMP 1     // some layer's colour varies along u (its ramp is read per sample)
+#endif
 
 struct Layer {
     vec4 a;        // alpha (specularity), tau (rad), beta, gamma
@@ -75,6 +78,7 @@ struct Layer {
     vec4 range[8]; // from0, from1, to0, to1 (angles in radians)
     ivec4 cmap;    // x: the colour mapping's code (ramp mode 1)
     vec4 crange;   // its from0, from1
+    vec4 color;    // the ramp's colour where it has one colour along u (no F_RAMP)
 };
 
 layout(std140) uniform Layers {
@@ -186,10 +190,11 @@ vec4 finish(vec4 premul)
 #define F_GEOM 2048
 #define F_ADD 4096
 #define F_OVER 8192
+#define F_RAMP 16384
 #define PS_FEATURES (PS_F_MAPS * F_MAPS + PS_F_PROFILE * F_PROFILE + PS_F_MASK * F_MASK + \
     PS_F_ANISO * F_ANISO + PS_F_POINT * F_POINT + PS_F_MU * F_MU + PS_F_CONCAVE * F_CONCAVE + \
     PS_F_CMAP * F_CMAP + PS_F_ISO * F_ISO + PS_F_STEP * F_STEP + PS_F_SMOOTH * F_SMOOTH + \
-    PS_F_GEOM * F_GEOM + PS_F_ADD * F_ADD + PS_F_OVER * F_OVER)
+    PS_F_GEOM * F_GEOM + PS_F_ADD * F_ADD + PS_F_OVER * F_OVER + PS_F_RAMP * F_RAMP)
 #define HAS(bit) ((F & (bit)) != 0)
 
 // The sample's values that every layer reads.
@@ -248,14 +253,17 @@ void shade_layer(int i, int F, Sample S, inout vec4 acc, inout float iso_u)
     }
     if (HAS(F_GEOM) && L.flags.w != 0) I *= (1.0 - alpha) + alpha * dot(n, l);
     I = clamp(I, 0.0, 1.0);
-    vec3 rc = vec3((u / PI) * (255.0 / 256.0) + 0.5 / 256.0, 0.5, float(2 * i));
-    vec4 K = texture(u_ramps, rc);
-    if (HAS(F_CONCAVE) && L.fc.z > 1.5) {  // concave ramp: w = 1 convex (main ramp), 0 concave
-        float w = 0.5 * (1.0 + tanh(S.kappa * chi));
-        K = mix(texture(u_ramps, rc + vec3(0.0, 0.0, 1.0)), K, w);
-    }
-    if (HAS(F_CMAP) && L.fc.z > 0.5 && L.fc.z <= 1.5) {  // colours mapped per pixel: the two ends' ramps
-        K = mix(K, texture(u_ramps, rc + vec3(0.0, 0.0, 1.0)), map_weight(L.cmap.x, L.crange.xy, pos, S.uv));
+    vec4 K = L.color;  // a layer without F_RAMP has one colour along u, and no second ramp
+    if (HAS(F_RAMP)) {
+        vec3 rc = vec3((u / PI) * (255.0 / 256.0) + 0.5 / 256.0, 0.5, float(2 * i));
+        K = texture(u_ramps, rc);
+        if (HAS(F_CONCAVE) && L.fc.z > 1.5) {  // concave ramp: w = 1 convex (main ramp), 0 concave
+            float w = 0.5 * (1.0 + tanh(S.kappa * chi));
+            K = mix(texture(u_ramps, rc + vec3(0.0, 0.0, 1.0)), K, w);
+        }
+        if (HAS(F_CMAP) && L.fc.z > 0.5 && L.fc.z <= 1.5) {  // colours mapped per pixel: the two ends' ramps
+            K = mix(K, texture(u_ramps, rc + vec3(0.0, 0.0, 1.0)), map_weight(L.cmap.x, L.crange.xy, pos, S.uv));
+        }
     }
     float as = I * opacity * K.a;
     vec3 cs = K.rgb;
