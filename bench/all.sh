@@ -62,8 +62,8 @@ bunny 1600×1200, aa 1, one layer|one-1600|
 sphere (1,046,528 triangles) 256², aa 2, six layers|six-sphere|--subdivide 2"
 if part stages; then
 {
-    echo "| workload | triangles | parse + validate | mesh cold | mesh cold, sandboxed | mesh warm | geometry | curvature | shading | readback | frame | encode | frame + encode | floor frame | floor + encode | full / floor (frame) | encode share |"
-    echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+    echo "| workload | triangles | parse + validate | mesh cold | mesh cold, sandboxed | mesh warm | geometry | shading (with the curvature) | readback | frame | encode | frame + encode | floor frame | floor + encode | full / floor (frame) | encode share |"
+    echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
 } > "$OUT/stages.md"
 echo "$WL" | while IFS='|' read -r label file flags; do
     # shellcheck disable=SC2086
@@ -72,10 +72,10 @@ echo "$WL" | while IFS='|' read -r label file flags; do
         $1 !~ /^#/ { v[$1] = $2 }
         END {
             f = "%.2f"
-            printf "| %s | %s | " f " | " f " | %s | " f " | " f " | " f " | " f " | " f " | " f " | " f " | " f " | " f " | " f " | %.2f | %.2f |\n",
+            printf "| %s | %s | " f " | " f " | %s | " f " | " f " | " f " | " f " | " f " | " f " | " f " | " f " | " f " | %.2f | %.2f |\n",
                 l, v["triangles"], v["parse_validate"], v["mesh_cold"],
                 ("mesh_cold_sandbox" in v ? sprintf(f, v["mesh_cold_sandbox"]) : "-"), v["mesh_warm"],
-                v["full_geometry"], v["full_curvature"], v["full_shading"], v["full_readback"], v["full_frame"],
+                v["full_geometry"], v["full_shading"], v["full_readback"], v["full_frame"],
                 v["full_encode"], v["full_total"], v["floor_frame"], v["floor_total"], v["ratio_frame"], v["encode_share"]
         }' "$OUT/stages-$file.tsv" >> "$OUT/stages.md"
     echo "  stages: $label"

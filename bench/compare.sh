@@ -26,16 +26,19 @@ while [ $r -le "$REPS" ]; do
     done
     r=$((r + 1))
 done
-echo "| binary | geometry | curvature | shading | readback | frame | floor frame | full/floor | encode | frame vs first |"
-echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+# "curvature + shading": builds before the curvature moved into the shading pass timed
+# it as a pass of its own; the sum compares with the shading of the builds after.
+echo "| binary | geometry | curvature + shading | readback | frame | floor frame | full/floor | encode | frame vs first |"
+echo "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"
 for nb in $bins; do
     name=${nb%%=*}
     m() { awk -F'\t' -v n="$name" -v k="$1" '$1 == n && $2 == k { print $3 }' "$work/all.tsv" | sort -n |
         awk '{ v[NR] = $1 } END { if (NR == 0) print "-"; else printf "%.2f", (v[int((NR + 1) / 2)] + v[int(NR / 2) + 1]) / 2 }'; }
     f=$(m full_frame)
     [ -z "${first:-}" ] && first=$f
-    printf '| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |\n' "$name" "$(m full_geometry)" "$(m full_curvature)" \
-        "$(m full_shading)" "$(m full_readback)" "$f" "$(m floor_frame)" \
+    cs=$(awk -v a="$(m full_curvature)" -v b="$(m full_shading)" 'BEGIN { printf "%.2f", (a == "-" ? 0 : a) + b }')
+    printf '| %s | %s | %s | %s | %s | %s | %s | %s | %s |\n' "$name" "$(m full_geometry)" "$cs" \
+        "$(m full_readback)" "$f" "$(m floor_frame)" \
         "$(awk -v a="$f" -v b="$(m floor_frame)" 'BEGIN { printf "%.2f", (b > 0 ? a / b : 0) }')" "$(m full_encode)" \
         "$(awk -v a="$f" -v b="$first" 'BEGIN { printf "%.2fx", (b > 0 ? a / b : 0) }')"
 done

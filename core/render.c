@@ -83,7 +83,7 @@ typedef struct shade_key {
 typedef struct shade_prog {
     shade_key key;
     GLuint prog;
-    GLint nlayers, background, ortho, up, x, tangent, surface, unproject, ortho_surface, kappa, ramps;
+    GLint nlayers, background, ortho, up, x, tangent, surface, unproject, ortho_surface, stride, spp, ramps;
     GLint uv, inv_view, depth, height, mask[STYLE_MAX_MASKS], iso, iso_count, iso_color, iso_width, straight;
     unsigned long long last_used;
 } shade_prog;
@@ -99,7 +99,6 @@ typedef struct gpu_mesh {
 typedef struct target {
     int w, h;
     GLuint fbo_g, tex_surface, tex_tangent, tex_uv, rb_depth;
-    GLuint fbo_k, tex_kappa;
     GLuint fbo_c, tex_color;
     int ow, oh;
     GLuint fbo_out, rb_out;
@@ -110,10 +109,9 @@ struct render_ctx {
     gl_context *ctx;
     GladGLContext *gl;
     /* prog_geom[GEOM_TANGENT | GEOM_UV]: the geometry pass with the planes a style reads */
-    GLuint prog_geom[4], prog_curv, prog_resolve, prog_flat;
+    GLuint prog_geom[4], prog_resolve, prog_flat;
     struct {
         GLint g_view[4], g_proj[4], f_view, f_proj;
-        GLint k_surface, k_unproject, k_ortho, k_stride, k_spp;
         GLint r_color, r_aa, r_height;
     } loc;
     shade_prog shade[SHADE_VARIANTS]; /* [0]: every feature on, never evicted */
@@ -149,28 +147,30 @@ static double now_ms(void)
 
 /* ---- programs ---- */
 
-/* Shaders that read or write the G-buffer's surface plane get surface.glsl, its packing. */
+/* The shaders that read or write the G-buffer's surface plane get surface.glsl, its
+ * packing; the shading pass also gets curvature.glsl, which reads it. */
 static bool uses_surface(const char *name)
 {
-    return !strcmp(name, "geometry.frag.glsl") || !strcmp(name, "curvature.frag.glsl") ||
-           !strcmp(name, "shade.frag.glsl");
+    return !strcmp(name, "geometry.frag.glsl") || !strcmp(name, "shade.frag.glsl");
 }
 
-/* defines (may be NULL), then surface.glsl where the shader uses it, go right after the
- * source's first line, its #version. */
+/* defines (may be NULL), then surface.glsl and curvature.glsl where the shader uses them,
+ * go right after the source's first line, its #version. */
 static GLuint compile(GladGLContext *gl, GLenum type, const char *name, const char *defines, ps_error *err)
 {
     const char *src = ps_shader_source(name);
     const char *inc = uses_surface(name) ? ps_shader_source("surface.glsl") : "";
+    const char *inc2 = !strcmp(name, "shade.frag.glsl") ? ps_shader_source("curvature.glsl") : "";
     const char *nl = src ? strchr(src, '\n') : NULL;
-    if (!src || !inc || !nl) {
-        ps_error_set(err, PS_ERR_INTERNAL, NULL, "shader %s is not embedded", src && inc ? name : "surface.glsl");
+    if (!src || !inc || !inc2 || !nl) {
+        ps_error_set(err, PS_ERR_INTERNAL, NULL, "shader %s is not embedded",
+                     !src ? name : !inc ? "surface.glsl" : "curvature.glsl");
         return 0;
     }
     GLuint s = gl->CreateShader(type);
-    const char *parts[4] = {src, defines ? defines : "", inc, nl + 1};
-    GLint lens[4] = {(GLint)(nl + 1 - src), -1, -1, -1};
-    gl->ShaderSource(s, 4, parts, lens);
+    const char *parts[5] = {src, defines ? defines : "", inc, inc2, nl + 1};
+    GLint lens[5] = {(GLint)(nl + 1 - src), -1, -1, -1, -1};
+    gl->ShaderSource(s, 5, parts, lens);
     gl->CompileShader(s);
     GLint ok = 0;
     gl->GetShaderiv(s, GL_COMPILE_STATUS, &ok);
@@ -260,7 +260,8 @@ static ps_code shade_build(GladGLContext *gl, const shade_key *key, shade_prog *
     SLOC(surface, "u_surface");
     SLOC(unproject, "u_unproject");
     SLOC(ortho_surface, "u_ortho_surface");
-    SLOC(kappa, "u_kappa");
+    SLOC(stride, "u_stride");
+    SLOC(spp, "u_samples_per_pixel");
     SLOC(ramps, "u_ramps");
     SLOC(uv, "u_uv");
     SLOC(inv_view, "u_inv_view");
@@ -334,7 +335,6 @@ static bool create_resources(render_ctx *r, ps_error *err)
     }
     if (!(r->prog_flat = program_defs(gl, "geometry.vert.glsl", "flat.frag.glsl",
                                       "#define PS_G_TANGENT 0\n#define PS_G_UV 0\n", err)) ||
-        !(r->prog_curv = program(gl, "fullscreen.vert.glsl", "curvature.frag.glsl", err)) ||
         shade_build(gl, &(shade_key){.features = SF_ALL, .nl = -1}, &r->shade[0], err) != PS_OK ||
         !(r->prog_resolve = program(gl, "fullscreen.vert.glsl", "resolve.frag.glsl", err)))
         return false;
@@ -342,11 +342,6 @@ static bool create_resources(render_ctx *r, ps_error *err)
 #define LOC(field, prog, name) r->loc.field = gl->GetUniformLocation(r->prog, name)
     LOC(f_view, prog_flat, "u_view");
     LOC(f_proj, prog_flat, "u_proj");
-    LOC(k_surface, prog_curv, "u_surface");
-    LOC(k_unproject, prog_curv, "u_unproject");
-    LOC(k_ortho, prog_curv, "u_ortho_surface");
-    LOC(k_stride, prog_curv, "u_stride");
-    LOC(k_spp, prog_curv, "u_samples_per_pixel");
     LOC(r_color, prog_resolve, "u_color");
     LOC(r_aa, prog_resolve, "u_aa");
     LOC(r_height, prog_resolve, "u_height");
@@ -408,11 +403,11 @@ static GLuint make_tex(GladGLContext *gl, GLenum ifmt, GLenum fmt, GLenum type, 
 
 static void free_target(GladGLContext *gl, target *t)
 {
-    GLuint fbos[] = {t->fbo_g, t->fbo_k, t->fbo_c, t->fbo_out, t->fbo_direct};
-    GLuint texs[] = {t->tex_surface, t->tex_tangent, t->tex_kappa, t->tex_color, t->tex_uv};
+    GLuint fbos[] = {t->fbo_g, t->fbo_c, t->fbo_out, t->fbo_direct};
+    GLuint texs[] = {t->tex_surface, t->tex_tangent, t->tex_color, t->tex_uv};
     GLuint rbs[] = {t->rb_depth, t->rb_out};
-    gl->DeleteFramebuffers(5, fbos);
-    gl->DeleteTextures(5, texs);
+    gl->DeleteFramebuffers(4, fbos);
+    gl->DeleteTextures(4, texs);
     gl->DeleteRenderbuffers(2, rbs);
     memset(t, 0, sizeof *t);
 }
@@ -446,19 +441,12 @@ static ps_code ensure_target(render_ctx *r, int w, int h, int ow, int oh, ps_err
     gl->DrawBuffers(3, bufs);
     GLenum st1 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
 
-    t->tex_kappa = make_tex(gl, GL_R32F, GL_RED, GL_FLOAT, nw, nh, GL_NEAREST);
-    gl->GenFramebuffers(1, &t->fbo_k);
-    gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo_k);
-    gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, t->tex_kappa, 0);
-    gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, t->rb_depth);
-    GLenum st2 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
-
     t->tex_color = make_tex(gl, GL_RGBA16F, GL_RGBA, GL_FLOAT, nw, nh, GL_NEAREST);
     gl->GenFramebuffers(1, &t->fbo_c);
     gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo_c);
     gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, t->tex_color, 0);
     gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, t->rb_depth);
-    GLenum st3 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
+    GLenum st2 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
 
     gl->GenRenderbuffers(1, &t->rb_out);
     gl->BindRenderbuffer(GL_RENDERBUFFER, t->rb_out);
@@ -466,16 +454,16 @@ static ps_code ensure_target(render_ctx *r, int w, int h, int ow, int oh, ps_err
     gl->GenFramebuffers(1, &t->fbo_out);
     gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo_out);
     gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, t->rb_out);
-    GLenum st4 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
+    GLenum st3 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
     /* Attachments of different sizes: the framebuffer is their intersection, and a frame
      * at antialias 1 is no larger than either. */
     gl->GenFramebuffers(1, &t->fbo_direct);
     gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo_direct);
     gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, t->rb_out);
     gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, t->rb_depth);
-    GLenum st5 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
+    GLenum st4 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
     if (st1 != GL_FRAMEBUFFER_COMPLETE || st2 != GL_FRAMEBUFFER_COMPLETE || st3 != GL_FRAMEBUFFER_COMPLETE ||
-        st4 != GL_FRAMEBUFFER_COMPLETE || st5 != GL_FRAMEBUFFER_COMPLETE || gl->GetError() != GL_NO_ERROR) {
+        st4 != GL_FRAMEBUFFER_COMPLETE || gl->GetError() != GL_NO_ERROR) {
         free_target(gl, t);
         return ps_error_set(err, PS_ERR_GL, NULL, "cannot allocate %dx%d render targets (out of GL memory?)", nw, nh);
     }
@@ -700,16 +688,14 @@ static void illuminate(const style_illumination *il, const float in[3], float ou
 
 /* Packs the enabled layers into the std140 block (LAYER_FLOATS each) and the ramps.
  * *iso receives the packed index of the isolines' layer (-1 when it is not drawn),
- * *need_kappa whether any layer reads the curvature, key the shader features that the
+ * key the shader features that the
  * packed layers can reach (SF_*), of all of them and of each. */
-static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *block, int *iso, int *need_kappa,
-                       shade_key *key)
+static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *block, int *iso, shade_key *key)
 {
     GladGLContext *gl = r->gl;
     int n = 0;
     unsigned all = 0;
     *iso = -1;
-    *need_kappa = 0;
     gl->BindTexture(GL_TEXTURE_2D_ARRAY, r->tex_ramps);
     for (int i = 0; i < s->nlayers; i++) {
         const style_layer *L = &s->layers[i];
@@ -760,7 +746,6 @@ static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *
         }
         memcpy(b + 20, codes, sizeof codes);
         b[19] = (float)any_map;
-        *need_kappa |= b[5] != 0 || L->vary[STYLE_P_ENHANCEMENT].kind == STYLE_VARY_MAP || L->nconcave > 0;
 
         /* what the shader may reach for this layer: a feature left out must be dead code */
         int mapped_profile = codes[STYLE_P_FALLOFF] || codes[STYLE_P_CUTOFF];
@@ -799,6 +784,10 @@ static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *
             b[64] = cm->map.from[0], b[65] = cm->map.from[1];
             fill_ramp(L->stops, L->nstops, 1, ramp);
             upload_ramp(r, 2 * n + 1, ramp);
+        }
+        if (f & SF_RAMP) {
+            int read = 1;
+            memcpy(b + 61, &read, sizeof read); /* cmap.y */
         }
         key->layer[n] = f | (*iso == n ? SF_ISO : 0);
         all |= f;
@@ -945,7 +934,6 @@ static void shade_prime(render_ctx *r, const shade_prog *sp, int direct)
     gl->UseProgram(sp->prog);
     bind_tex(gl, 1, GL_TEXTURE_2D, r->t.tex_tangent, sp->tangent);
     bind_tex(gl, 2, GL_TEXTURE_2D, r->t.tex_surface, sp->surface);
-    bind_tex(gl, 3, GL_TEXTURE_2D, r->t.tex_kappa, sp->kappa);
     bind_tex(gl, 4, GL_TEXTURE_2D_ARRAY, r->tex_ramps, sp->ramps);
     bind_tex(gl, 9, GL_TEXTURE_2D, r->t.tex_uv, sp->uv);
     for (int k = 0; k < STYLE_MAX_MASKS; k++)
@@ -958,7 +946,7 @@ static void shade_prime(render_ctx *r, const shade_prog *sp, int direct)
 }
 
 /* Two tiny frames of a one-layer style (antialias 1 and 2: the two targets a shading pass
- * draws into) with the curvature pass on a built-in sphere, so that the driver compiles
+ * draws into) with the curvature on a built-in sphere, so that the driver compiles
  * the passes' code for the frames' state before a request needs it. */
 static ps_code warm_up(render_ctx *r, ps_error *err)
 {
@@ -970,7 +958,7 @@ static ps_code warm_up(render_ctx *r, ps_error *err)
     if (rc == PS_OK) {
         style_defaults(s);
         s->width = s->height = 16;
-        s->layers[0].enhancement = 10; /* so that the curvature pass runs */
+        s->layers[0].enhancement = 10; /* so that the shading computes the curvature */
         for (int aa = 1; aa <= 2 && rc == PS_OK; aa++) {
             s->antialias = aa;
             uint8_t *px = NULL;
@@ -1095,9 +1083,9 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
     } else {
         /* The layers first: what they use decides which G-buffer planes are written. */
         float block[STYLE_MAX_LAYERS * LAYER_FLOATS];
-        int iso = -1, need_kappa = 0;
+        int iso = -1;
         shade_key key = {0};
-        int nl = pack_layers(r, s, &cam, block, &iso, &need_kappa, &key);
+        int nl = pack_layers(r, s, &cam, block, &iso, &key);
         /* the unspecialised program reads every plane: every one is written for it */
         unsigned features = opts && opts->unspecialised ? SF_ALL : key.features;
         shade_prog *sp = opts && opts->unspecialised ? &r->shade[0]
@@ -1133,36 +1121,19 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         double t2 = now_ms();
         tm.geometry_ms = t2 - t1;
         gl->BindVertexArray(r->empty_vao);
-        /* The full-screen passes run only where the mesh is: their triangle is pushed to
-         * depth 1 (glDepthRange(1, 1)) and tested GREATER against the geometry's depth,
-         * which is 1 exactly where no sample was drawn. llvmpipe tests depth before the
-         * fragment shader and skips blocks with no sample left, so the background costs
-         * a clear instead of a shader run per sample (docs/PERFORMANCE.md). The
-         * background samples keep the clear value: 0 for kappa, the premultiplied
-         * background for colour, which is what the shaders wrote there. */
+        /* The full-screen pass runs only where the mesh is: its triangle is pushed to depth
+         * 1 (glDepthRange(1, 1)) and tested GREATER against the geometry's depth, which is
+         * 1 exactly where no sample was drawn. llvmpipe tests depth before the fragment
+         * shader and skips blocks with no sample left, so the background costs a clear
+         * instead of a shader run per sample (docs/PERFORMANCE.md). The background samples
+         * keep the clear value, the premultiplied background, which is what the shader
+         * writes there. */
         gl->DepthFunc(GL_GREATER);
         gl->DepthMask(GL_FALSE);
         gl->DepthRange(1.0, 1.0);
 
-        /* 2. curvature (skipped when no layer uses it) */
-        gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_k);
-        gl->ClearColor(0, 0, 0, 0);
-        gl->Clear(GL_COLOR_BUFFER_BIT);
-        if (need_kappa) {
-            gl->UseProgram(r->prog_curv);
-            bind_tex(gl, 0, GL_TEXTURE_2D, r->t.tex_surface, r->loc.k_surface);
-            gl->Uniform4fv(r->loc.k_unproject, 1, unproject);
-            gl->Uniform1i(r->loc.k_ortho, cd.orthographic);
-            int stride = (int)lroundf(s->curvature.scale * (float)aa);
-            gl->Uniform1i(r->loc.k_stride, stride < 1 ? 1 : stride);
-            gl->Uniform1f(r->loc.k_spp, (float)aa);
-            gl->DrawArrays(GL_TRIANGLES, 0, 3);
-        }
-        if (timing) wait_idle(r);
-        double t3 = now_ms();
-        tm.curvature_ms = t3 - t2;
-
-        /* 3. shading */
+        /* 2. shading, with the curvature computed where a layer reads it (curvature.glsl:
+         * no pass of its own, which would cost a full-screen pass's per-sample work) */
         gl->BindBuffer(GL_UNIFORM_BUFFER, r->ubo_layers);
         if (nl) gl->BufferSubData(GL_UNIFORM_BUFFER, 0, (GLsizeiptr)nl * LAYER_FLOATS * 4, block);
         gl->BindBufferBase(GL_UNIFORM_BUFFER, 0, r->ubo_layers);
@@ -1184,7 +1155,9 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         bind_tex(gl, 2, GL_TEXTURE_2D, r->t.tex_surface, sp->surface);
         gl->Uniform4fv(sp->unproject, 1, unproject);
         gl->Uniform1i(sp->ortho_surface, cd.orthographic);
-        bind_tex(gl, 3, GL_TEXTURE_2D, r->t.tex_kappa, sp->kappa);
+        int stride = (int)lroundf(s->curvature.scale * (float)aa);
+        gl->Uniform1i(sp->stride, stride < 1 ? 1 : stride);
+        gl->Uniform1f(sp->spp, (float)aa);
         bind_tex(gl, 4, GL_TEXTURE_2D_ARRAY, r->tex_ramps, sp->ramps);
         bind_tex(gl, 9, GL_TEXTURE_2D, r->t.tex_uv, sp->uv);
         bind_masks(r, sp, opts);
@@ -1206,10 +1179,10 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         gl->Uniform1f(sp->iso_width, s->isolines.width * (float)aa);
         gl->DrawArrays(GL_TRIANGLES, 0, 3);
         if (timing) wait_idle(r);
-        tm.shading_ms = now_ms() - t3;
+        tm.shading_ms = now_ms() - t2;
     }
 
-    /* 4. resolve and read back */
+    /* 3. resolve and read back */
     double t4 = now_ms();
     gl->Disable(GL_DEPTH_TEST);
     gl->DepthMask(GL_TRUE);
@@ -1282,7 +1255,7 @@ static void release(render_ctx *r)
     free(r->meshes);
     free_target(gl, &r->t);
     GLuint progs[] = {r->prog_geom[0], r->prog_geom[1], r->prog_geom[2], r->prog_geom[3],
-                      r->prog_curv, r->prog_resolve, r->prog_flat};
+                      r->prog_resolve, r->prog_flat};
     for (int i = 0; i < (int)(sizeof progs / sizeof progs[0]); i++)
         if (progs[i]) gl->DeleteProgram(progs[i]);
     for (int i = 0; i < SHADE_VARIANTS; i++)

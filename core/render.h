@@ -8,10 +8,11 @@
  *      sample (shaders/surface.glsl: the view-space position is rebuilt from the depth),
  *      tangents and UVs only where a layer reads them (at width*antialias x
  *      height*antialias);
- *   2. curvature pass: the view-centered mean curvature kappa from screen-space normals;
- *   3. shading pass: one full-screen draw evaluating every enabled layer per pixel
- *      (u, I(u), K(u), anisotropy, tau~) and compositing them over the background;
- *   4. resolve (box filter over the antialias samples, un-premultiply) and readback.
+ *   2. shading pass: one full-screen draw evaluating every enabled layer per pixel
+ *      (u, I(u), K(u), anisotropy, tau~) and compositing them over the background, with
+ *      the view-centered mean curvature kappa from the screen-space normals around the
+ *      sample where a layer reads it (shaders/curvature.glsl);
+ *   3. resolve (box filter over the antialias samples, un-premultiply) and readback.
  * beta and gamma come from the CPU (shading.h). Keyframes are evaluated at s->time and
  * facing mappings per frame on the CPU; depth, height and mask mappings per pixel.
  *
@@ -45,7 +46,8 @@ typedef struct render_desc {
 } render_desc;
 
 typedef struct render_timing {
-    double geometry_ms, curvature_ms, shading_ms, readback_ms; /* wall time, GL finished */
+    double geometry_ms, shading_ms, readback_ms; /* wall time, GL finished; the shading
+                                                    includes the curvature */
     double upload_ms;          /* mesh upload, 0 on a cache hit */
     int mesh_cache_hit;        /* 1 when the mesh was already resident */
     int deferred;              /* 1 when the frame shaded with a stand-in while the program

@@ -6,8 +6,8 @@
  *   parse + validate (style_parse), canonical JSON (the daemon's cache key),
  *   mesh resolve cold (built-in generation, or an assimp import in-process and, for
  *   library files, in the sandboxed child the daemon uses) and warm (a meshcache hit),
- *   GPU upload (once per context), then per frame: geometry, curvature, shading,
- *   readback (resolve + glReadPixels) as render_frame reports them with glFinish between
+ *   GPU upload (once per context), then per frame: geometry, shading (with the
+ *   curvature, which it computes where a layer reads it), readback (resolve + glReadPixels) as render_frame reports them with glFinish between
  *   stages, the whole frame without those finishes (what the pool would pay if it did not
  *   ask for stage times), and the PNG encode at the daemon's default settings and at
  *   the alternatives compared (size against speed).
@@ -203,12 +203,12 @@ static void usage(FILE *f)
 }
 
 typedef struct frame_series {
-    series geometry, curvature, shading, readback, staged, frame, encode, total;
+    series geometry, shading, readback, staged, frame, encode, total;
 } frame_series;
 
 static void frame_series_free(frame_series *f)
 {
-    series *all[] = {&f->geometry, &f->curvature, &f->shading, &f->readback,
+    series *all[] = {&f->geometry, &f->shading, &f->readback,
                      &f->staged, &f->frame, &f->encode, &f->total};
     for (size_t i = 0; i < sizeof all / sizeof all[0]; i++) free(all[i]->v);
 }
@@ -240,10 +240,9 @@ static ps_code measure_once(render_ctx *r, const style *s, const mesh *m, const 
     }
     if (fs) {
         series_add(&fs->geometry, tm.geometry_ms);
-        series_add(&fs->curvature, tm.curvature_ms);
         series_add(&fs->shading, tm.shading_ms);
         series_add(&fs->readback, tm.readback_ms);
-        series_add(&fs->staged, tm.geometry_ms + tm.curvature_ms + tm.shading_ms + tm.readback_ms);
+        series_add(&fs->staged, tm.geometry_ms + tm.shading_ms + tm.readback_ms);
         series_add(&fs->frame, t1 - t0);
         series_add(&fs->encode, t2 - t1);
         series_add(&fs->total, t2 - t0);
@@ -536,7 +535,6 @@ int cli_bench(int argc, char **argv)
 
     header(&o, "full: the style's layers");
     row(&o, "full_geometry", "geometry pass", &full.geometry);
-    row(&o, "full_curvature", "curvature pass", &full.curvature);
     row(&o, "full_shading", "shading pass", &full.shading);
     row(&o, "full_readback", "resolve + readback", &full.readback);
     row(&o, "full_staged", "sum of stages (glFinish between)", &full.staged);

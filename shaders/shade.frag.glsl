@@ -76,7 +76,7 @@ struct Layer {
     ivec4 map0;    // per-parameter map codes, parameters 0..3 (0: none), see map_weight()
     ivec4 map1;    // parameters 4..7
     vec4 range[8]; // from0, from1, to0, to1 (angles in radians)
-    ivec4 cmap;    // x: the colour mapping's code (ramp mode 1)
+    ivec4 cmap;    // x: the colour mapping's code (ramp mode 1); y: 1 when the ramp is read (F_RAMP)
     vec4 crange;   // its from0, from1
     vec4 color;    // the ramp's colour where it has one colour along u (no F_RAMP)
 };
@@ -93,8 +93,6 @@ uniform mat4 u_inv_view;         // view -> world (height mappings)
 uniform vec2 u_depth;            // nearest view depth of the bounding sphere, its diameter
 uniform vec2 u_height;           // world y of the bounds' bottom, their height
 uniform sampler2D u_tangent;
-uniform usampler2D u_surface;    // depth and normal (surface.glsl)
-uniform sampler2D u_kappa;
 uniform sampler2D u_uv;
 uniform sampler2D u_mask0, u_mask1, u_mask2, u_mask3;
 uniform sampler2DArray u_ramps;  // rows 2i and 2i+1 for layer i: K(u) over u / pi
@@ -253,8 +251,11 @@ void shade_layer(int i, int F, Sample S, inout vec4 acc, inout float iso_u)
     }
     if (HAS(F_GEOM) && L.flags.w != 0) I *= (1.0 - alpha) + alpha * dot(n, l);
     I = clamp(I, 0.0, 1.0);
-    vec4 K = L.color;  // a layer without F_RAMP has one colour along u, and no second ramp
-    if (HAS(F_RAMP)) {
+    // A layer without F_RAMP has one colour along u, and no second ramp. cmap.y says the
+    // same at run time, for the programs that loop over the layers with the union's bits:
+    // each layer then takes its colour where its own program would.
+    vec4 K = L.color;
+    if (HAS(F_RAMP) && L.cmap.y != 0) {
         vec3 rc = vec3((u / PI) * (255.0 / 256.0) + 0.5 / 256.0, 0.5, float(2 * i));
         K = texture(u_ramps, rc);
         if (HAS(F_CONCAVE) && L.fc.z > 1.5) {  // concave ramp: w = 1 convex (main ramp), 0 concave
@@ -300,7 +301,11 @@ void main()
 #else
     S.uv = vec2(0.0);
 #endif
-    S.kappa = texelFetch(u_kappa, c, 0).r;
+#if PS_F_MU || PS_F_CONCAVE
+    S.kappa = curvature_at(c, sf);   // curvature.glsl
+#else
+    S.kappa = 0.0;
+#endif
     S.v = u_orthographic ? vec3(0.0, 0.0, 1.0) : normalize(-S.pos);
     // Meridian tangent: normalize(Y - (Y.n) n), with X at the poles (as shading.c).
     vec3 axis = abs(dot(u_up_view, S.n)) > 0.9999 ? u_x_view : u_up_view;

@@ -1,6 +1,6 @@
 // The surface plane's texel (an RG32UI sample of the G-buffer), shared by the geometry
-// pass that writes it and the curvature and shading passes that read it; inserted by
-// core/render.c after the #version line (and the feature defines) of those shaders.
+// pass that writes it and the shading pass that reads it (with curvature.glsl); inserted
+// by core/render.c after the #version line (and the feature defines) of those shaders.
 //   x: the view depth d = -z (> 0 on the mesh: z <= -near) as float bits, with the sign
 //      bit set when the normal's z is negative; 0 off the mesh (the plane is cleared to 0)
 //   y: the unit normal's x and y as two snorm16 (x in the low half)
@@ -18,8 +18,9 @@ uvec2 surface_pack(float depth, vec3 n)
                  uint(q.x & 0xffff) | (uint(q.y) << 16));
 }
 
-// Read side: u_unproject = (2 half_w / width, 2 half_h / height, -half_w, -half_h) of the
-// sample grid, u_ortho_surface = the camera is orthographic.
+// Read side: u_surface = the plane, u_unproject = (2 half_w / width, 2 half_h / height,
+// -half_w, -half_h) of the sample grid, u_ortho_surface = the camera is orthographic.
+uniform usampler2D u_surface;
 uniform vec4 u_unproject;
 uniform bool u_ortho_surface;
 

@@ -189,7 +189,7 @@ static void test_frames_independent(void **state)
 {
     fixture *f = *state;
     static const char *const styles[] = {
-        /* curvature-enhanced diffuse: the curvature pass reads neighbours' planes */
+        /* curvature-enhanced diffuse: the curvature reads the neighbours' surface texels */
         "{\"width\": 80, \"height\": 80, \"antialias\": %d, \"curvature\": {\"scale\": 2},"
         " \"layers\": [{\"extent\": 180, \"color\": \"#202020\"},"
         " {\"extent\": 0, \"falloff\": 120, \"cutoff\": 150, \"enhancement\": 40, \"transition\": 30,"

@@ -3,7 +3,7 @@
  * front and back views, a mask localises an effect to its white region, isolines land on
  * the reference's level sets of u, keyframes render as their interpolated constants, the
  * illumination frame turns world lights, a concave ramp only shows in concavities, the
- * curvature pass measures kappa = 1/r on a sphere, and a context that defers its
+ * curvature measures kappa = 1/r on a sphere, and a context that defers its
  * specialised programs shades a style's first frame with the unspecialised one (the same
  * pixels) until render_prepare, or a second frame, builds them. */
 #include "testutil.h"
@@ -306,7 +306,7 @@ static void test_concave_ramp(void **state)
     free(plain);
 }
 
-/* The curvature pass measures kappa = 1/r for a sphere r output pixels in radius, at
+/* The curvature (shaders/curvature.glsl) measures kappa = 1/r for a sphere r output pixels in radius, at
  * every antialias factor and curvature scale (kappa is per output pixel, MODEL.md):
  * the orthographic unit sphere fills a 128-pixel frame, r = 64, and a layer lit
  * everywhere (extent 180: I = 1) with a white main ramp over a black concave one shows
