@@ -687,9 +687,9 @@ static void illuminate(const style_illumination *il, const float in[3], float ou
 }
 
 /* Packs the enabled layers into the std140 block (LAYER_FLOATS each) and the ramps.
- * *iso receives the packed index of the isolines' layer (-1 when it is not drawn),
- * key the shader features that the
- * packed layers can reach (SF_*), of all of them and of each. */
+ * *iso receives the packed index of the isolines' layer (-1 when it is not drawn), key
+ * the shader features that the packed layers can reach (SF_*), of all of them and of
+ * each. */
 static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *block, int *iso, shade_key *key)
 {
     GladGLContext *gl = r->gl;
