@@ -7,8 +7,8 @@
  *   mesh resolve cold (built-in generation, or an assimp import in-process and, for
  *   library files, in the sandboxed child the daemon uses) and warm (a meshcache hit),
  *   GPU upload (once per context), then per frame: geometry, shading (with the
- *   curvature, which it computes where a layer reads it), readback (resolve + glReadPixels) as render_frame reports them with glFinish between
- *   stages, the whole frame without those finishes (what the pool would pay if it did not
+ *   curvature, which it computes where a layer reads it), readback (resolve +
+ *   glReadPixels) as render_frame reports them with glFinish between stages, the whole frame without those finishes (what the pool would pay if it did not
  *   ask for stage times), and the PNG encode at the daemon's default settings and at
  *   the alternatives compared (size against speed).
  * Full and floor frames are interleaved in one loop so that machine noise hits both alike.

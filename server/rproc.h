@@ -70,7 +70,7 @@ void rproc_forget_mesh(rproc *rp, const char *mesh_key);
  * reaps it. NULL does nothing. */
 void rproc_close(rproc *rp);
 
-/* The child's side: `primshade serve --render-child TOKEN KIND SOFTWARE GPU_MESH_BYTES`
+/* The child's side: `primshade serve --render-child TOKEN KIND SOFTWARE GPU_MESH_BYTES DEFER`
  * with the socket on fd 3. Returns the exit status. */
 int rproc_child_main(int argc, char **argv);
 
