@@ -18,7 +18,13 @@
  * compile fails there. A deferring context (the daemon's: render_desc.defer_specialised)
  * keeps the per-layer compile out of the request: a new layer structure's first frame
  * shades with the program for its features alone (the layers in a loop) and
- * render_prepare, called when the context is idle, builds the per-layer one. */
+ * render_prepare, called when the context is idle, builds the per-layer one.
+ *
+ * The shading pass runs at the output rate above antialias 1: an invocation shades the
+ * 2x2 samples of a block (shade_key.quad, PS_AA 2) and averages them, because llvmpipe
+ * pays a full-screen pass's per-invocation work (its depth test, set-up, the colour
+ * write) for every invocation whatever its shader does; at antialias 2 that block is the
+ * output pixel and the resolve pass is gone. */
 #include "render.h"
 
 #include <math.h>
@@ -77,6 +83,7 @@ typedef struct shade_key {
     unsigned features;
     int nl;
     unsigned layer[STYLE_MAX_LAYERS];
+    int quad; /* 1: each invocation shades a 2x2 block of samples (PS_AA 2: antialias 2 and 4) */
 } shade_key;
 
 /* One shading program and its uniform locations. */
@@ -84,7 +91,7 @@ typedef struct shade_prog {
     shade_key key;
     GLuint prog;
     GLint nlayers, background, ortho, up, x, tangent, surface, unproject, ortho_surface, stride, spp, ramps;
-    GLint uv, inv_view, depth, height, mask[STYLE_MAX_MASKS], iso, iso_count, iso_color, iso_width, straight;
+    GLint uv, inv_view, depth, height, mask[STYLE_MAX_MASKS], iso, iso_count, iso_color, iso_width, premultiplied;
     unsigned long long last_used;
 } shade_prog;
 
@@ -99,20 +106,23 @@ typedef struct gpu_mesh {
 typedef struct target {
     int w, h;
     GLuint fbo_g, tex_surface, tex_tangent, tex_uv, rb_depth;
-    GLuint fbo_c, tex_color;
+    GLuint fbo_c, tex_color; /* the floor's, at antialias > 1 only: ensure_color_target */
     int ow, oh;
-    GLuint fbo_out, rb_out;
-    GLuint fbo_direct; /* rb_out + rb_depth: antialias 1 draws the output itself */
+    GLuint fbo_out, rb_out;  /* the 8-bit output, which the shading pass writes */
+    GLuint fbo_direct; /* rb_out + rb_depth: antialias 1 shades (and the floor draws) the output */
+    /* antialias > 1: the shading pass's depth, at half the sample rate (a 2x2 block of
+     * samples per invocation), with rb_out (antialias 2) or with tex_half (antialias 4) */
+    GLuint rb_cover, fbo_cover, fbo_half, tex_half;
 } target;
 
 struct render_ctx {
     gl_context *ctx;
     GladGLContext *gl;
     /* prog_geom[GEOM_TANGENT | GEOM_UV]: the geometry pass with the planes a style reads */
-    GLuint prog_geom[4], prog_resolve, prog_flat;
+    GLuint prog_geom[4], prog_cover, prog_resolve, prog_flat;
     struct {
         GLint g_view[4], g_proj[4], f_view, f_proj;
-        GLint r_color, r_aa, r_height;
+        GLint c_surface, r_color, r_aa, r_height;
     } loc;
     shade_prog shade[SHADE_VARIANTS]; /* [0]: every feature on, never evicted */
     int nshade;
@@ -121,7 +131,6 @@ struct render_ctx {
     int prepared; /* render_prepare calls that did work since the last frame */
     struct {
         shade_key key;
-        int direct; /* the frame that asked drew into fbo_direct (antialias 1) */
         int failed; /* render_prepare could not build it: not tried again */
     } pending[SHADE_PENDING]; /* oldest first */
     int npending;
@@ -151,7 +160,8 @@ static double now_ms(void)
  * packing; the shading pass also gets curvature.glsl, which reads it. */
 static bool uses_surface(const char *name)
 {
-    return !strcmp(name, "geometry.frag.glsl") || !strcmp(name, "shade.frag.glsl");
+    return !strcmp(name, "geometry.frag.glsl") || !strcmp(name, "shade.frag.glsl") ||
+           !strcmp(name, "coverage.frag.glsl");
 }
 
 /* defines (may be NULL), then surface.glsl and curvature.glsl where the shader uses them,
@@ -224,7 +234,7 @@ static GLuint program(GladGLContext *gl, const char *vs_name, const char *fs_nam
 
 static bool shade_key_equal(const shade_key *a, const shade_key *b)
 {
-    if (a->features != b->features || a->nl != b->nl) return false;
+    if (a->features != b->features || a->nl != b->nl || a->quad != b->quad) return false;
     for (int i = 0; i < a->nl; i++)
         if (a->layer[i] != b->layer[i]) return false;
     return true;
@@ -247,7 +257,8 @@ static ps_code shade_build(GladGLContext *gl, const shade_key *key, shade_prog *
     }
     memset(sp, 0, sizeof *sp);
     sp->key = *key;
-    bool plain = key->features == SF_ALL && key->nl < 0;
+    n += snprintf(defs + n, sizeof defs - (size_t)n, "#define PS_AA %d\n", key->quad ? 2 : 1);
+    bool plain = key->features == SF_ALL && key->nl < 0 && !key->quad;
     sp->prog = program_defs(gl, "fullscreen.vert.glsl", "shade.frag.glsl", plain ? NULL : defs, err);
     if (!sp->prog) return err ? err->code : PS_ERR_GL;
 #define SLOC(field, name) sp->field = gl->GetUniformLocation(sp->prog, name)
@@ -275,7 +286,7 @@ static ps_code shade_build(GladGLContext *gl, const shade_key *key, shade_prog *
     SLOC(iso_count, "u_iso_count");
     SLOC(iso_color, "u_iso_color");
     SLOC(iso_width, "u_iso_width");
-    SLOC(straight, "u_straight");
+    SLOC(premultiplied, "u_premultiplied");
 #undef SLOC
     GLuint block = gl->GetUniformBlockIndex(sp->prog, "Layers");
     if (block != GL_INVALID_INDEX) gl->UniformBlockBinding(sp->prog, block, 0);
@@ -336,12 +347,14 @@ static bool create_resources(render_ctx *r, ps_error *err)
     if (!(r->prog_flat = program_defs(gl, "geometry.vert.glsl", "flat.frag.glsl",
                                       "#define PS_G_TANGENT 0\n#define PS_G_UV 0\n", err)) ||
         shade_build(gl, &(shade_key){.features = SF_ALL, .nl = -1}, &r->shade[0], err) != PS_OK ||
+        !(r->prog_cover = program(gl, "fullscreen.vert.glsl", "coverage.frag.glsl", err)) ||
         !(r->prog_resolve = program(gl, "fullscreen.vert.glsl", "resolve.frag.glsl", err)))
         return false;
     r->nshade = 1;
 #define LOC(field, prog, name) r->loc.field = gl->GetUniformLocation(r->prog, name)
     LOC(f_view, prog_flat, "u_view");
     LOC(f_proj, prog_flat, "u_proj");
+    LOC(c_surface, prog_cover, "u_surface");
     LOC(r_color, prog_resolve, "u_color");
     LOC(r_aa, prog_resolve, "u_aa");
     LOC(r_height, prog_resolve, "u_height");
@@ -403,12 +416,12 @@ static GLuint make_tex(GladGLContext *gl, GLenum ifmt, GLenum fmt, GLenum type, 
 
 static void free_target(GladGLContext *gl, target *t)
 {
-    GLuint fbos[] = {t->fbo_g, t->fbo_c, t->fbo_out, t->fbo_direct};
-    GLuint texs[] = {t->tex_surface, t->tex_tangent, t->tex_color, t->tex_uv};
-    GLuint rbs[] = {t->rb_depth, t->rb_out};
-    gl->DeleteFramebuffers(4, fbos);
-    gl->DeleteTextures(4, texs);
-    gl->DeleteRenderbuffers(2, rbs);
+    GLuint fbos[] = {t->fbo_g, t->fbo_c, t->fbo_out, t->fbo_direct, t->fbo_cover, t->fbo_half};
+    GLuint texs[] = {t->tex_surface, t->tex_tangent, t->tex_color, t->tex_uv, t->tex_half};
+    GLuint rbs[] = {t->rb_depth, t->rb_out, t->rb_cover};
+    gl->DeleteFramebuffers(6, fbos);
+    gl->DeleteTextures(5, texs);
+    gl->DeleteRenderbuffers(3, rbs);
     memset(t, 0, sizeof *t);
 }
 
@@ -441,13 +454,6 @@ static ps_code ensure_target(render_ctx *r, int w, int h, int ow, int oh, ps_err
     gl->DrawBuffers(3, bufs);
     GLenum st1 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
 
-    t->tex_color = make_tex(gl, GL_RGBA16F, GL_RGBA, GL_FLOAT, nw, nh, GL_NEAREST);
-    gl->GenFramebuffers(1, &t->fbo_c);
-    gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo_c);
-    gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, t->tex_color, 0);
-    gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, t->rb_depth);
-    GLenum st2 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
-
     gl->GenRenderbuffers(1, &t->rb_out);
     gl->BindRenderbuffer(GL_RENDERBUFFER, t->rb_out);
     gl->RenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, now_, noh);
@@ -462,10 +468,46 @@ static ps_code ensure_target(render_ctx *r, int w, int h, int ow, int oh, ps_err
     gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, t->rb_out);
     gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, t->rb_depth);
     GLenum st4 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
-    if (st1 != GL_FRAMEBUFFER_COMPLETE || st2 != GL_FRAMEBUFFER_COMPLETE || st3 != GL_FRAMEBUFFER_COMPLETE ||
-        st4 != GL_FRAMEBUFFER_COMPLETE || gl->GetError() != GL_NO_ERROR) {
+    gl->GenRenderbuffers(1, &t->rb_cover);
+    gl->BindRenderbuffer(GL_RENDERBUFFER, t->rb_cover);
+    gl->RenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, (nw + 1) / 2, (nh + 1) / 2);
+    gl->GenFramebuffers(1, &t->fbo_cover);
+    gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo_cover);
+    gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, t->rb_out);
+    gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, t->rb_cover);
+    GLenum st5 = gl->CheckFramebufferStatus(GL_FRAMEBUFFER);
+    if (st1 != GL_FRAMEBUFFER_COMPLETE || st3 != GL_FRAMEBUFFER_COMPLETE || st4 != GL_FRAMEBUFFER_COMPLETE ||
+        st5 != GL_FRAMEBUFFER_COMPLETE || gl->GetError() != GL_NO_ERROR) {
         free_target(gl, t);
         return ps_error_set(err, PS_ERR_GL, NULL, "cannot allocate %dx%d render targets (out of GL memory?)", nw, nh);
+    }
+    return PS_OK;
+}
+
+/* A premultiplied RGBA16F target made at the first frame that needs it, for the targets'
+ * current size: the floor's at the sample rate (render_options.floor at antialias > 1,
+ * with the geometry's depth) or the shading pass's at half of it (antialias 4, with the
+ * coverage depth), each filtered by the resolve pass. Frames of the model at antialias 1
+ * and 2 need neither, so a context that only draws those holds no colour plane beyond its
+ * 8-bit output. */
+static ps_code ensure_color_target(render_ctx *r, int half, ps_error *err)
+{
+    GladGLContext *gl = r->gl;
+    target *t = &r->t;
+    GLuint *fbo = half ? &t->fbo_half : &t->fbo_c, *tex = half ? &t->tex_half : &t->tex_color;
+    if (*fbo) return PS_OK;
+    int w = half ? (t->w + 1) / 2 : t->w, h = half ? (t->h + 1) / 2 : t->h;
+    *tex = make_tex(gl, GL_RGBA16F, GL_RGBA, GL_FLOAT, w, h, GL_NEAREST);
+    gl->GenFramebuffers(1, fbo);
+    gl->BindFramebuffer(GL_FRAMEBUFFER, *fbo);
+    gl->FramebufferTexture2D(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_2D, *tex, 0);
+    gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER,
+                                half ? t->rb_cover : t->rb_depth);
+    if (gl->CheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE || gl->GetError() != GL_NO_ERROR) {
+        gl->DeleteFramebuffers(1, fbo);
+        gl->DeleteTextures(1, tex);
+        *fbo = *tex = 0;
+        return ps_error_set(err, PS_ERR_GL, NULL, "cannot allocate a %dx%d colour target (out of GL memory?)", w, h);
     }
     return PS_OK;
 }
@@ -889,7 +931,7 @@ static void wait_idle(render_ctx *r)
  * new feature set costs anyway), while key waits for render_prepare; unless a frame
  * already asked for key since: frames then come back to back, and key is built now. NULL
  * with err when a program does not build. */
-static shade_prog *shade_choose(render_ctx *r, const shade_key *key, int direct, int *deferred, ps_error *err)
+static shade_prog *shade_choose(render_ctx *r, const shade_key *key, int *deferred, ps_error *err)
 {
     *deferred = 0;
     shade_prog *sp = shade_find(r, key);
@@ -907,12 +949,11 @@ static shade_prog *shade_choose(render_ctx *r, const shade_key *key, int direct,
             r->npending--;
         }
         r->pending[r->npending].key = *key;
-        r->pending[r->npending].direct = direct;
         r->pending[r->npending].failed = 0;
         r->npending++;
     }
     *deferred = 1;
-    shade_key loop = {.features = key->features, .nl = -1};
+    shade_key loop = {.features = key->features, .nl = -1, .quad = key->quad};
     return shade_get(r, &loop, err);
 }
 
@@ -921,10 +962,10 @@ static shade_prog *shade_choose(render_ctx *r, const shade_key *key, int direct,
  * shader's machine code at the first draw with a given program and state, not at link
  * time. The pixel it may leave is cleared by the next frame. Needs the targets, which the
  * frame that queued sp made. */
-static void shade_prime(render_ctx *r, const shade_prog *sp, int direct)
+static void shade_prime(render_ctx *r, const shade_prog *sp)
 {
     GladGLContext *gl = r->gl;
-    gl->BindFramebuffer(GL_FRAMEBUFFER, direct ? r->t.fbo_direct : r->t.fbo_c);
+    gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_direct);
     gl->Viewport(0, 0, 1, 1);
     gl->Disable(GL_BLEND);
     gl->Enable(GL_DEPTH_TEST);
@@ -983,11 +1024,10 @@ int render_prepare(render_ctx *r, ps_error *err)
         return 1;
     }
     shade_key key = r->pending[i].key;
-    int direct = r->pending[i].direct;
     gl_backend_enter(r->ctx);
     shade_prog *sp = shade_get(r, &key, err);
     if (sp) {
-        shade_prime(r, sp, direct);
+        shade_prime(r, sp);
         /* an error here is the priming's, not the next frame's to report */
         if (r->gl->GetError() != GL_NO_ERROR) {
             ps_error_set(err, PS_ERR_GL, NULL, "GL error while priming a shading program");
@@ -1060,17 +1100,24 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
     gl->DepthRange(0.0, 1.0);
     gl->Disable(GL_CULL_FACE);
     double t1 = now_ms();
-    /* Without supersampling the resolve pass would only un-premultiply and flip: the last
-     * pass writes straight alpha into the 8-bit output itself (fbo_direct), the clear is
-     * the straight background (as the resolve pass makes it: transparent black when its
-     * alpha is 0), and the rows are flipped on the CPU after the readback. */
-    const int direct = aa == 1;
-    const GLuint fbo_last = direct ? r->t.fbo_direct : r->t.fbo_c;
-    float clear[4];
-    for (int k = 0; k < 3; k++) clear[k] = s->background[k] * (direct && s->background[3] > 0 ? 1 : s->background[3]);
-    clear[3] = s->background[3];
+    /* The output holds straight alpha (transparent black where the background's alpha is
+     * 0); the floor's supersampled target holds premultiplied colour for its resolve. */
+    float straight[4], premul[4];
+    for (int k = 0; k < 3; k++) {
+        straight[k] = s->background[3] > 0 ? s->background[k] : 0;
+        premul[k] = s->background[k] * s->background[3];
+    }
+    straight[3] = premul[3] = s->background[3];
     if (floor_only) {
-        gl->BindFramebuffer(GL_FRAMEBUFFER, fbo_last);
+        /* at antialias 1 the flat colour goes to the output itself (its rows flipped on
+         * the CPU), else to a premultiplied target at the sample rate that the resolve
+         * pass filters: a plain renderer's two steps */
+        if (aa > 1 && ensure_color_target(r, 0, err) != PS_OK) {
+            if (g == &tmp) free_gpu_mesh(gl, &tmp);
+            return err ? err->code : PS_ERR_GL;
+        }
+        const float *clear = aa > 1 ? premul : straight;
+        gl->BindFramebuffer(GL_FRAMEBUFFER, aa > 1 ? r->t.fbo_c : r->t.fbo_direct);
         gl->ClearColor(clear[0], clear[1], clear[2], clear[3]);
         gl->Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
         gl->UseProgram(r->prog_flat);
@@ -1086,11 +1133,15 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         int iso = -1;
         shade_key key = {0};
         int nl = pack_layers(r, s, &cam, block, &iso, &key);
+        key.quad = aa > 1;
         /* the unspecialised program reads every plane: every one is written for it */
         unsigned features = opts && opts->unspecialised ? SF_ALL : key.features;
-        shade_prog *sp = opts && opts->unspecialised ? &r->shade[0]
-                                                     : shade_choose(r, &key, aa == 1, &tm.deferred, err);
-        if (!sp) {
+        shade_prog *sp;
+        if (opts && opts->unspecialised)
+            sp = key.quad ? shade_get(r, &(shade_key){.features = SF_ALL, .nl = -1, .quad = 1}, err) : &r->shade[0];
+        else
+            sp = shade_choose(r, &key, &tm.deferred, err);
+        if (!sp || (aa > 2 && ensure_color_target(r, 1, err) != PS_OK)) {
             if (g == &tmp) free_gpu_mesh(gl, &tmp);
             return err ? err->code : PS_ERR_GL;
         }
@@ -1121,13 +1172,29 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         double t2 = now_ms();
         tm.geometry_ms = t2 - t1;
         gl->BindVertexArray(r->empty_vao);
-        /* The full-screen pass runs only where the mesh is: its triangle is pushed to depth
-         * 1 (glDepthRange(1, 1)) and tested GREATER against the geometry's depth, which is
-         * 1 exactly where no sample was drawn. llvmpipe tests depth before the fragment
-         * shader and skips blocks with no sample left, so the background costs a clear
-         * instead of a shader run per sample (docs/PERFORMANCE.md). The background samples
-         * keep the clear value, the premultiplied background, which is what the shader
-         * writes there. */
+        /* The shading pass: an invocation per sample at antialias 1, per 2x2 block of
+         * samples above (the output pixel itself at antialias 2; at 4, a texel of a
+         * premultiplied target at half the sample rate that the resolve pass filters
+         * again), so that a supersampled frame pays a full-screen pass's per-invocation
+         * work a quarter as often and needs no resolve pass at antialias 2. It runs only
+         * where the mesh is: its triangle is pushed to depth 1 (glDepthRange(1, 1)) and
+         * tested GREATER against a depth that is 1 exactly where no sample of the
+         * invocation is on the mesh: at antialias 1 the geometry's own, else the coverage
+         * pass's (coverage.frag.glsl). llvmpipe tests depth before the fragment shader and
+         * skips blocks with nothing left, so the background costs a clear instead of a
+         * shader run (a discard in the shader does not skip: docs/PERFORMANCE.md). */
+        const int sw = key.quad ? w / 2 : w, sh = key.quad ? h / 2 : h;
+        const GLuint fbo_shade = aa == 1 ? r->t.fbo_direct : aa == 2 ? r->t.fbo_cover : r->t.fbo_half;
+        gl->BindFramebuffer(GL_FRAMEBUFFER, fbo_shade);
+        gl->Viewport(0, 0, sw, sh);
+        if (key.quad) {
+            gl->ColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
+            gl->DepthFunc(GL_ALWAYS);
+            gl->UseProgram(r->prog_cover);
+            bind_tex(gl, 2, GL_TEXTURE_2D, r->t.tex_surface, r->loc.c_surface);
+            gl->DrawArrays(GL_TRIANGLES, 0, 3);
+            gl->ColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+        }
         gl->DepthFunc(GL_GREATER);
         gl->DepthMask(GL_FALSE);
         gl->DepthRange(1.0, 1.0);
@@ -1137,11 +1204,11 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         gl->BindBuffer(GL_UNIFORM_BUFFER, r->ubo_layers);
         if (nl) gl->BufferSubData(GL_UNIFORM_BUFFER, 0, (GLsizeiptr)nl * LAYER_FLOATS * 4, block);
         gl->BindBufferBase(GL_UNIFORM_BUFFER, 0, r->ubo_layers);
-        gl->BindFramebuffer(GL_FRAMEBUFFER, fbo_last);
+        const float *clear = aa > 2 ? premul : straight;
         gl->ClearColor(clear[0], clear[1], clear[2], clear[3]);
         gl->Clear(GL_COLOR_BUFFER_BIT);
         gl->UseProgram(sp->prog);
-        gl->Uniform1i(sp->straight, direct);
+        gl->Uniform1i(sp->premultiplied, aa > 2);
         gl->Uniform1i(sp->nlayers, nl);
         gl->Uniform4fv(sp->background, 1, s->background);
         gl->Uniform1i(sp->ortho, cd.orthographic);
@@ -1182,23 +1249,25 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         tm.shading_ms = now_ms() - t2;
     }
 
-    /* 3. resolve and read back */
+    /* 3. read back (the floor's supersampled frame resolved first) */
     double t4 = now_ms();
     gl->Disable(GL_DEPTH_TEST);
     gl->DepthMask(GL_TRUE);
     gl->DepthRange(0.0, 1.0);
     gl->DepthFunc(GL_LESS);
     gl->BindVertexArray(r->empty_vao);
-    if (!direct) {
-        gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_out);
+    /* what the resolve pass filters, and by how much: the floor's sample-rate target, or
+     * the shading pass's at antialias 4 (a 2x2 block of its texels a pixel) */
+    const GLuint tex_resolve = floor_only ? r->t.tex_color : r->t.tex_half;
+    const int resolve = floor_only ? aa : aa / 2;
+    gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_out);
+    if (resolve > 1) {
         gl->Viewport(0, 0, ow, oh);
         gl->UseProgram(r->prog_resolve);
-        bind_tex(gl, 0, GL_TEXTURE_2D, r->t.tex_color, r->loc.r_color);
-        gl->Uniform1i(r->loc.r_aa, aa);
+        bind_tex(gl, 0, GL_TEXTURE_2D, tex_resolve, r->loc.r_color);
+        gl->Uniform1i(r->loc.r_aa, resolve);
         gl->Uniform1i(r->loc.r_height, oh);
         gl->DrawArrays(GL_TRIANGLES, 0, 3);
-    } else {
-        gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_direct);
     }
     uint8_t *px = malloc((size_t)ow * (size_t)oh * 4);
     if (!px) {
@@ -1208,7 +1277,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
     gl->PixelStorei(GL_PACK_ALIGNMENT, 1);
     if (gl_backend_serialized(r->ctx)) wait_idle(r); /* the readback's own wait, unlocked */
     gl->ReadPixels(0, 0, ow, oh, GL_RGBA, GL_UNSIGNED_BYTE, px);
-    if (direct) flip_rows(px, ow, oh);
+    if (resolve <= 1) flip_rows(px, ow, oh); /* else the resolve pass flipped them */
     tm.readback_ms = now_ms() - t4;
     gl->BindVertexArray(0);
     if (g == &tmp) free_gpu_mesh(gl, &tmp);
@@ -1255,7 +1324,7 @@ static void release(render_ctx *r)
     free(r->meshes);
     free_target(gl, &r->t);
     GLuint progs[] = {r->prog_geom[0], r->prog_geom[1], r->prog_geom[2], r->prog_geom[3],
-                      r->prog_resolve, r->prog_flat};
+                      r->prog_cover, r->prog_resolve, r->prog_flat};
     for (int i = 0; i < (int)(sizeof progs / sizeof progs[0]); i++)
         if (progs[i]) gl->DeleteProgram(progs[i]);
     for (int i = 0; i < SHADE_VARIANTS; i++)

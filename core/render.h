@@ -8,11 +8,15 @@
  *      sample (shaders/surface.glsl: the view-space position is rebuilt from the depth),
  *      tangents and UVs only where a layer reads them (at width*antialias x
  *      height*antialias);
- *   2. shading pass: one full-screen draw evaluating every enabled layer per pixel
+ *   2. shading pass: one full-screen draw evaluating every enabled layer per sample
  *      (u, I(u), K(u), anisotropy, tau~) and compositing them over the background, with
  *      the view-centered mean curvature kappa from the screen-space normals around the
- *      sample where a layer reads it (shaders/curvature.glsl);
- *   3. resolve (box filter over the antialias samples, un-premultiply) and readback.
+ *      sample where a layer reads it (shaders/curvature.glsl); above antialias 1 each
+ *      invocation shades a 2x2 block of samples and averages them (a coverage pass
+ *      first marks the blocks on the mesh), so at antialias 1 and 2 it writes the 8-bit
+ *      straight-alpha output itself;
+ *   3. at antialias 4 a resolve pass (box filter over 2x2 blocks, un-premultiply), then
+ *      the readback.
  * beta and gamma come from the CPU (shading.h). Keyframes are evaluated at s->time and
  * facing mappings per frame on the CPU; depth, height and mask mappings per pixel.
  *

@@ -63,6 +63,9 @@
 #ifndef PS_F_OVER
 #define PS_F_OVER 1     // some layer blends with alpha, multiply or screen
 #endif
+#ifndef PS_AA
+#define PS_AA 1         // samples per invocation along x and along y: 1 or 2
+#endif
 #ifndef PS_F_RAMP
 #define PS_F_RAMP 1     // some layer's colour varies along u (its ramp is read per sample)
 #endif
@@ -101,8 +104,8 @@ uniform int u_iso_count;
 uniform vec4 u_iso_color;        // straight alpha
 uniform float u_iso_width;       // in samples
 
-uniform bool u_straight;          // write straight alpha (antialias 1: no resolve pass)
-out vec4 o_color;                // premultiplied, or straight with u_straight
+uniform bool u_premultiplied;    // write premultiplied colour for the resolve pass (antialias 4)
+out vec4 o_color;                // straight alpha (8 bits), or premultiplied
 
 vec3 blend_fn(int mode, vec3 cb, vec3 cs)
 {
@@ -157,16 +160,6 @@ void profile(float f, float c, out float beta, out float gamma, out bool step_)
     beta = -cos(c) / (2.0 * s * s);
     float sf = sin(f), a = sin(0.5 * (c - f)), b = sin(0.5 * (c + f));
     gamma = f > PI - 1e-6 ? 0.5 : (a * a + b * b) / (sf * sf);
-}
-
-// The sample's colour as the target wants it: premultiplied for the resolve pass, or
-// straight alpha, as the resolve pass would make it (resolve.frag.glsl), when the frame is
-// not supersampled and this pass writes the 8-bit output itself.
-vec4 finish(vec4 premul)
-{
-    vec4 p = clamp(premul, 0.0, 1.0);
-    if (!u_straight) return p;
-    return p.a > 0.0 ? vec4(clamp(p.rgb / p.a, 0.0, 1.0), p.a) : vec4(0.0);
 }
 
 // The feature bits of one layer (SF_* in core/render.c, in the order of the PS_F_*
@@ -280,12 +273,10 @@ void shade_layer(int i, int F, Sample S, inout vec4 acc, inout float iso_u)
     }
 }
 
-void main()
+// One sample of the grid (c: its texel, s: its surface texel, on the mesh) shaded: the
+// layers composited over acc (premultiplied), iso_u the isolines' layer's raw u.
+void shade_sample(ivec2 c, uvec2 sf, inout vec4 acc, inout float iso_u)
 {
-    ivec2 c = ivec2(gl_FragCoord.xy);
-    vec4 bg = vec4(u_background.rgb * u_background.a, u_background.a);
-    uvec2 sf = texelFetch(u_surface, c, 0).xy;
-    if (!surface_on(sf)) { o_color = finish(bg); return; }   // off the mesh
     Sample S;
     S.pos = surface_position(sf, c);
     S.n = surface_normal(sf);
@@ -310,25 +301,67 @@ void main()
     // Meridian tangent: normalize(Y - (Y.n) n), with X at the poles (as shading.c).
     vec3 axis = abs(dot(u_up_view, S.n)) > 0.9999 ? u_x_view : u_up_view;
     S.t_meridian = normalize(axis - dot(axis, S.n) * S.n);
-
-    vec4 acc = bg;   // premultiplied
-    float iso_u = 0.0;
 #ifdef PS_UNROLLED
     // core/render.c: PS_UNROLLED is the number of layers, PS_LAYERS the calls with each one's bits
     PS_LAYERS
 #else
     for (int i = 0; i < u_nlayers; i++) shade_layer(i, PS_FEATURES, S, acc, iso_u);
 #endif
+}
+
+// One sample: the layers (and the isolines) where it is on the mesh, the background
+// where it is not, added to sum (premultiplied). Every sample runs the layers and those off
+// the mesh take the background after: on llvmpipe the layers under an if (on) ran at half
+// the speed, as in any loop (docs/PERFORMANCE.md).
+void add_sample(ivec2 c, vec4 bg, inout vec4 sum)
+{
+    uvec2 sf = texelFetch(u_surface, c, 0).xy;
+    vec4 acc = bg;
+    float iso_u = 0.0;
+    shade_sample(c, sf, acc, iso_u);
 #if PS_F_ISO
     if (u_iso >= 0) {
         // Isolines of u at k pi / count, k = 0..count-1 (k = 0 is the edge of the extent,
-        // where u leaves 0), anti-aliased over the screen-space gradient of u.
+        // where u leaves 0), anti-aliased over the gradient of u per sample: the same
+        // sample of neighbouring invocations is PS_AA samples away.
+        float g = fwidth(iso_u) / float(PS_AA);
         float stepu = PI / float(u_iso_count);
         float k = clamp(floor(iso_u / stepu + 0.5), 0.0, float(u_iso_count - 1));
-        float dist = abs(iso_u - k * stepu) / max(fwidth(iso_u), 1e-6);
+        float dist = abs(iso_u - k * stepu) / max(g, 1e-6);
         float cover = clamp(0.5 * u_iso_width - dist + 0.5, 0.0, 1.0) * u_iso_color.a;
         acc = vec4(u_iso_color.rgb * cover + acc.rgb * (1.0 - cover), cover + acc.a * (1.0 - cover));
     }
 #endif
-    o_color = finish(acc);
+    sum += clamp(surface_on(sf) ? acc : bg, 0.0, 1.0);
+}
+
+// One invocation: PS_AA x PS_AA samples of the grid, box-filtered, in the order (0,0),
+// (1,0), (0,1), (1,1) either way: written out in the programs whose layers are (0.76x the
+// frame of six layers at 256², antialias 2, against a loop), in a loop in those that loop
+// over the layers (the stand-ins, styles of many layers), whose compile it keeps at what
+// one sample costs (written out, four times the code: 0.5 s against 1.3 s for 16 layers
+// without Mesa's shader cache; NIR leaves a loop this large rolled). The
+// result is the output pixel itself, with straight alpha (rows bottom-up: flipped on the
+// CPU), or with u_premultiplied a texel that the resolve pass filters again (antialias 4).
+// Only invocations with a sample on the mesh run (the depth test: core/render.c); the
+// others keep the clear.
+void main()
+{
+    ivec2 base = ivec2(gl_FragCoord.xy) * PS_AA;
+    vec4 bg = vec4(u_background.rgb * u_background.a, u_background.a);
+    vec4 sum = vec4(0.0);
+#if PS_AA == 2 && defined(PS_UNROLLED)
+    add_sample(base, bg, sum);
+    add_sample(base + ivec2(1, 0), bg, sum);
+    add_sample(base + ivec2(0, 1), bg, sum);
+    add_sample(base + ivec2(1, 1), bg, sum);
+    sum *= 0.25;
+#elif PS_AA == 2
+    for (int k = 0; k < 4; k++) add_sample(base + ivec2(k & 1, k >> 1), bg, sum);
+    sum *= 0.25;
+#else
+    add_sample(base, bg, sum);
+#endif
+    o_color = u_premultiplied || sum.a <= 0.0 ? (u_premultiplied ? sum : vec4(0.0))
+                                              : vec4(clamp(sum.rgb / sum.a, 0.0, 1.0), sum.a);
 }

@@ -1,12 +1,15 @@
 /* test_output.c — the frame's output on both backends (EGL and OSMesa): the two ways a
- * frame reaches its 8-bit straight-alpha rows agree. Supersampled frames go through the
- * resolve pass (box filter, un-premultiply, flip); frames at antialias 1 skip it, the
- * shading pass writes straight alpha itself and the rows are flipped on the CPU
+ * frame reaches its 8-bit straight-alpha rows agree. At antialias 1 and 2 the shading pass
+ * writes the straight-alpha output itself (a sample or a 2x2 block of samples an
+ * invocation) and the rows are flipped on the CPU; at antialias 4 and in the floor's
+ * supersampled frames a resolve pass does the box filter, the un-premultiply and the flip
  * (core/render.c, docs/PERFORMANCE.md). Checked: the background, opaque, translucent and
  * fully transparent, comes out exactly as the style gives it; the image is the right way
- * up (the aa 1 image matches the aa 2 one, and not its mirror); the floor frame too; and a
- * frame does not depend on the frames rendered before it in the same context (the passes
- * leave planes uncleared where nothing reads them). */
+ * up (the aa 1 image matches the aa 2 one, and not its mirror); the floor frame too; a
+ * supersampled frame is the box filter of its samples (antialias 2 and 4: the shading
+ * pass shades a 2x2 block of samples per invocation, and at 4 the resolve pass filters
+ * those blocks again); and a frame does not depend on the frames rendered before it in the
+ * same context (the passes leave planes uncleared where nothing reads them). */
 #include "testutil.h"
 
 #include <math.h>
@@ -182,6 +185,71 @@ static uint8_t *render_doc(fixture *f, const char *json, const char *builtin)
     return px;
 }
 
+static uint8_t *render_json(fixture *f, const char *json)
+{
+    style *s = malloc(sizeof *s);
+    ps_error err = {0};
+    if (style_parse(json, strlen(json), NULL, s, &err) != PS_OK) fail_msg("%s: %s: %s", json, err.path, err.message);
+    mesh *m = mesh_builtin("blob", 0, &err);
+    if (!m) fail_msg("mesh: %s", err.message);
+    uint8_t *px = NULL;
+    if (render_frame(f->rc, s, m, "builtin:blob", NULL, &px, NULL, &err) != PS_OK) fail_msg("render: %s", err.message);
+    mesh_free(m);
+    free(s);
+    return px;
+}
+
+/* A frame of W x H at antialias a shades the sample grid of a frame of aW x aH at
+ * antialias 1 (the camera depends on the aspect only, and this style reads neither the
+ * curvature nor isolines, whose units are output pixels): each of its pixels must be the
+ * box filter of the a x a pixels of the large frame. The background is opaque, so the
+ * premultiplied mean is the straight one and 8-bit rounding stays within one step. A
+ * coverage that missed a sample of a block, a sample shaded at the wrong place, a 2x2
+ * block filtered twice or a resolve of the wrong size would show at the silhouette and
+ * across the highlights. */
+static void test_supersampled_is_box_filter(void **state)
+{
+    fixture *f = *state;
+    const char *fmt =
+        "{\"mesh\": \"builtin:blob\", \"width\": %d, \"height\": %d, \"antialias\": %d, \"background\": \"#203040\","
+        " \"lights\": [{\"direction\": [-0.6, 0.7, 0.4]}],"
+        " \"layers\": [{\"extent\": 180, \"falloff\": 120, \"cutoff\": 180,"
+        "   \"ramp\": [{\"at\": 0, \"color\": \"#f0e0c0\"}, {\"at\": 1, \"color\": \"#101010\"}]},"
+        "  {\"extent\": 20, \"specularity\": 1, \"falloff\": 10, \"cutoff\": 25, \"color\": \"#80c0ff\", \"blend\": "
+        "\"add\"},"
+        "  {\"extent\": 60, \"specularity\": 0.6, \"anisotropy\": 0.7, \"color\": \"#ff404080\", \"blend\": \"screen\"}]}";
+    for (int aa = 2; aa <= 4; aa *= 2) {
+        char json[1024];
+        snprintf(json, sizeof json, fmt, W, H, aa);
+        uint8_t *small = render_json(f, json);
+        snprintf(json, sizeof json, fmt, W * aa, H * aa, 1);
+        uint8_t *big = render_json(f, json);
+        int worst = 0, wx = 0, wy = 0, edge = 0;
+        for (int y = 0; y < H; y++)
+            for (int x = 0; x < W; x++) {
+                int mixed = 0;
+                for (int k = 0; k < 4; k++) {
+                    int sum = 0;
+                    for (int j = 0; j < aa; j++)
+                        for (int i = 0; i < aa; i++) {
+                            const uint8_t *q = big + 4 * ((size_t)(y * aa + j) * (size_t)(W * aa) + (size_t)(x * aa + i));
+                            sum += q[k];
+                            if (k == 0 && (q[0] != big[0] || q[1] != big[1] || q[2] != big[2])) mixed++;
+                        }
+                    int d = abs(at(small, x, y)[k] - (int)lround(sum / (double)(aa * aa)));
+                    if (d > worst) worst = d, wx = x, wy = y;
+                }
+                if (mixed > 0 && mixed < aa * aa) edge++; /* some samples on the mesh, some off */
+            }
+        print_message("antialias %d against the box filter of %dx%d: worst %d at (%d,%d), %d silhouette pixels\n", aa,
+                      W * aa, H * aa, worst, wx, wy, edge);
+        assert_true(edge > 50); /* the silhouette was exercised */
+        if (worst > 1) fail_msg("antialias %d: pixel (%d,%d) is %d steps off the box filter of its samples", aa, wx, wy, worst);
+        free(small);
+        free(big);
+    }
+}
+
 /* The same style renders the same bytes whatever the context drew before: a frame of the
  * knot in between (covering other samples, with tangents, curvature and isolines) must
  * leave nothing behind that the next frame reads. Each style at antialias 1 and 2. */
@@ -228,9 +296,11 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_background_exact, open_egl, close_fixture),
         cmocka_unit_test_setup_teardown(test_same_image_either_way, open_egl, close_fixture),
         cmocka_unit_test_setup_teardown(test_frames_independent, open_egl, close_fixture),
+        cmocka_unit_test_setup_teardown(test_supersampled_is_box_filter, open_egl, close_fixture),
         cmocka_unit_test_setup_teardown(test_background_exact, open_osmesa, close_fixture),
         cmocka_unit_test_setup_teardown(test_same_image_either_way, open_osmesa, close_fixture),
         cmocka_unit_test_setup_teardown(test_frames_independent, open_osmesa, close_fixture),
+        cmocka_unit_test_setup_teardown(test_supersampled_is_box_filter, open_osmesa, close_fixture),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -1,0 +1,14 @@
+#version 330 core
+// Coverage, at antialias > 1: for each 2x2 block of samples that one invocation of the
+// shading pass shades (shade.frag.glsl, PS_AA 2), the depth 0 where one of them is on the
+// mesh (the surface plane: surface.glsl, inserted by core/render.c) and 1 where none is.
+// The shading pass tests its depth against it as it does against the geometry's depth at
+// antialias 1, so that llvmpipe skips the blocks of background before the shader.
+
+void main()
+{
+    ivec2 base = ivec2(gl_FragCoord.xy) * 2;
+    bool on = surface_on(texelFetch(u_surface, base, 0).xy) || surface_on(texelFetch(u_surface, base + ivec2(1, 0), 0).xy) ||
+              surface_on(texelFetch(u_surface, base + ivec2(0, 1), 0).xy) || surface_on(texelFetch(u_surface, base + ivec2(1, 1), 0).xy);
+    gl_FragDepth = on ? 0.0 : 1.0;
+}
