@@ -84,6 +84,8 @@ typedef struct shade_key {
     int nl;
     unsigned layer[STYLE_MAX_LAYERS];
     int quad; /* 1: each invocation shades a 2x2 block of samples (PS_AA 2: antialias 2 and 4) */
+    int curv_apart; /* quad, the curvature read and its stride above 8: its taps are not
+                     * shared between the block's samples (PS_CURV_SHARED 0) */
 } shade_key;
 
 /* One shading program and its uniform locations. */
@@ -234,7 +236,8 @@ static GLuint program(GladGLContext *gl, const char *vs_name, const char *fs_nam
 
 static bool shade_key_equal(const shade_key *a, const shade_key *b)
 {
-    if (a->features != b->features || a->nl != b->nl || a->quad != b->quad) return false;
+    if (a->features != b->features || a->nl != b->nl || a->quad != b->quad || a->curv_apart != b->curv_apart)
+        return false;
     for (int i = 0; i < a->nl; i++)
         if (a->layer[i] != b->layer[i]) return false;
     return true;
@@ -257,8 +260,9 @@ static ps_code shade_build(GladGLContext *gl, const shade_key *key, shade_prog *
     }
     memset(sp, 0, sizeof *sp);
     sp->key = *key;
-    n += snprintf(defs + n, sizeof defs - (size_t)n, "#define PS_AA %d\n", key->quad ? 2 : 1);
-    bool plain = key->features == SF_ALL && key->nl < 0 && !key->quad;
+    n += snprintf(defs + n, sizeof defs - (size_t)n, "#define PS_AA %d\n#define PS_CURV_SHARED %d\n",
+                  key->quad ? 2 : 1, !key->curv_apart);
+    bool plain = key->features == SF_ALL && key->nl < 0 && !key->quad && !key->curv_apart;
     sp->prog = program_defs(gl, "fullscreen.vert.glsl", "shade.frag.glsl", plain ? NULL : defs, err);
     if (!sp->prog) return err ? err->code : PS_ERR_GL;
 #define SLOC(field, name) sp->field = gl->GetUniformLocation(sp->prog, name)
@@ -953,7 +957,7 @@ static shade_prog *shade_choose(render_ctx *r, const shade_key *key, int *deferr
         r->npending++;
     }
     *deferred = 1;
-    shade_key loop = {.features = key->features, .nl = -1, .quad = key->quad};
+    shade_key loop = {.features = key->features, .nl = -1, .quad = key->quad, .curv_apart = key->curv_apart};
     return shade_get(r, &loop, err);
 }
 
@@ -1133,12 +1137,17 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         int iso = -1;
         shade_key key = {0};
         int nl = pack_layers(r, s, &cam, block, &iso, &key);
+        /* the curvature's half-width in samples (curvature.glsl) */
+        int stride = (int)lroundf(s->curvature.scale * (float)aa);
+        if (stride < 1) stride = 1;
         key.quad = aa > 1;
+        key.curv_apart = key.quad && (key.features & (SF_MU | SF_CONCAVE)) && stride > 8;
         /* the unspecialised program reads every plane: every one is written for it */
         unsigned features = opts && opts->unspecialised ? SF_ALL : key.features;
         shade_prog *sp;
         if (opts && opts->unspecialised)
-            sp = key.quad ? shade_get(r, &(shade_key){.features = SF_ALL, .nl = -1, .quad = 1}, err) : &r->shade[0];
+            sp = key.quad ? shade_get(r, &(shade_key){.features = SF_ALL, .nl = -1, .quad = 1, .curv_apart = stride > 8}, err)
+                          : &r->shade[0];
         else
             sp = shade_choose(r, &key, &tm.deferred, err);
         if (!sp || (aa > 2 && ensure_color_target(r, 1, err) != PS_OK)) {
@@ -1222,8 +1231,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         bind_tex(gl, 2, GL_TEXTURE_2D, r->t.tex_surface, sp->surface);
         gl->Uniform4fv(sp->unproject, 1, unproject);
         gl->Uniform1i(sp->ortho_surface, cd.orthographic);
-        int stride = (int)lroundf(s->curvature.scale * (float)aa);
-        gl->Uniform1i(sp->stride, stride < 1 ? 1 : stride);
+        gl->Uniform1i(sp->stride, stride);
         gl->Uniform1f(sp->spp, (float)aa);
         bind_tex(gl, 4, GL_TEXTURE_2D_ARRAY, r->tex_ramps, sp->ramps);
         bind_tex(gl, 9, GL_TEXTURE_2D, r->t.tex_uv, sp->uv);

@@ -275,7 +275,7 @@ void shade_layer(int i, int F, Sample S, inout vec4 acc, inout float iso_u)
 
 // One sample of the grid (c: its texel, s: its surface texel, on the mesh) shaded: the
 // layers composited over acc (premultiplied), iso_u the isolines' layer's raw u.
-void shade_sample(ivec2 c, uvec2 sf, inout vec4 acc, inout float iso_u)
+void shade_sample(ivec2 c, uvec2 sf, float kappa, inout vec4 acc, inout float iso_u)
 {
     Sample S;
     S.pos = surface_position(sf, c);
@@ -292,11 +292,7 @@ void shade_sample(ivec2 c, uvec2 sf, inout vec4 acc, inout float iso_u)
 #else
     S.uv = vec2(0.0);
 #endif
-#if PS_F_MU || PS_F_CONCAVE
-    S.kappa = curvature_at(c, sf);   // curvature.glsl
-#else
-    S.kappa = 0.0;
-#endif
+    S.kappa = kappa;
     S.v = u_orthographic ? vec3(0.0, 0.0, 1.0) : normalize(-S.pos);
     // Meridian tangent: normalize(Y - (Y.n) n), with X at the poles (as shading.c).
     vec3 axis = abs(dot(u_up_view, S.n)) > 0.9999 ? u_x_view : u_up_view;
@@ -313,12 +309,11 @@ void shade_sample(ivec2 c, uvec2 sf, inout vec4 acc, inout float iso_u)
 // where it is not, added to sum (premultiplied). Every sample runs the layers and those off
 // the mesh take the background after: on llvmpipe the layers under an if (on) ran at half
 // the speed, as in any loop (docs/PERFORMANCE.md).
-void add_sample(ivec2 c, vec4 bg, inout vec4 sum)
+void add_sample(ivec2 c, uvec2 sf, float kappa, vec4 bg, inout vec4 sum)
 {
-    uvec2 sf = texelFetch(u_surface, c, 0).xy;
     vec4 acc = bg;
     float iso_u = 0.0;
-    shade_sample(c, sf, acc, iso_u);
+    shade_sample(c, sf, kappa, acc, iso_u);
 #if PS_F_ISO
     if (u_iso >= 0) {
         // Isolines of u at k pi / count, k = 0..count-1 (k = 0 is the edge of the extent,
@@ -350,17 +345,33 @@ void main()
     ivec2 base = ivec2(gl_FragCoord.xy) * PS_AA;
     vec4 bg = vec4(u_background.rgb * u_background.a, u_background.a);
     vec4 sum = vec4(0.0);
-#if PS_AA == 2 && defined(PS_UNROLLED)
-    add_sample(base, bg, sum);
-    add_sample(base + ivec2(1, 0), bg, sum);
-    add_sample(base + ivec2(0, 1), bg, sum);
-    add_sample(base + ivec2(1, 1), bg, sum);
-    sum *= 0.25;
-#elif PS_AA == 2
-    for (int k = 0; k < 4; k++) add_sample(base + ivec2(k & 1, k >> 1), bg, sum);
+#if PS_AA == 2
+    uvec2 s00 = texelFetch(u_surface, base, 0).xy, s10 = texelFetch(u_surface, base + ivec2(1, 0), 0).xy;
+    uvec2 s01 = texelFetch(u_surface, base + ivec2(0, 1), 0).xy, s11 = texelFetch(u_surface, base + ivec2(1, 1), 0).xy;
+    // the curvature of the four samples at once: they share most of their taps
+#if PS_F_MU || PS_F_CONCAVE
+    vec4 kappa = curvature_quad(base, s00, s10, s01, s11);   // curvature.glsl
+#else
+    vec4 kappa = vec4(0.0);
+#endif
+#ifdef PS_UNROLLED
+    add_sample(base, s00, kappa.x, bg, sum);
+    add_sample(base + ivec2(1, 0), s10, kappa.y, bg, sum);
+    add_sample(base + ivec2(0, 1), s01, kappa.z, bg, sum);
+    add_sample(base + ivec2(1, 1), s11, kappa.w, bg, sum);
+#else
+    uvec2 s[4] = uvec2[4](s00, s10, s01, s11);
+    for (int k = 0; k < 4; k++) add_sample(base + ivec2(k & 1, k >> 1), s[k], kappa[k], bg, sum);
+#endif
     sum *= 0.25;
 #else
-    add_sample(base, bg, sum);
+    uvec2 sf = texelFetch(u_surface, base, 0).xy;
+#if PS_F_MU || PS_F_CONCAVE
+    float kappa = curvature_at(base, sf);   // curvature.glsl
+#else
+    float kappa = 0.0;
+#endif
+    add_sample(base, sf, kappa, bg, sum);
 #endif
     o_color = u_premultiplied || sum.a <= 0.0 ? (u_premultiplied ? sum : vec4(0.0))
                                               : vec4(clamp(sum.rgb / sum.a, 0.0, 1.0), sum.a);

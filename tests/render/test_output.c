@@ -199,55 +199,78 @@ static uint8_t *render_json(fixture *f, const char *json)
     return px;
 }
 
+/* Renders fmt (its conversions: width, height, antialias, the curvature's scale and up to
+ * two layers' transition chi; extra arguments are ignored by snprintf) at W x H and
+ * antialias aa and at aa W x aa H and antialias 1, and checks each pixel of the first
+ * against the box filter of its aa x aa pixels in the second: within one step. */
+static void expect_box_filter(fixture *f, const char *fmt, int aa, double scale, double chi, const char *what)
+{
+    char json[1536];
+    snprintf(json, sizeof json, fmt, W, H, aa, scale, chi, chi);
+    uint8_t *small = render_json(f, json);
+    snprintf(json, sizeof json, fmt, W * aa, H * aa, 1, scale * aa, chi * aa, chi * aa);
+    uint8_t *big = render_json(f, json);
+    int worst = 0, wx = 0, wy = 0, edge = 0;
+    for (int y = 0; y < H; y++)
+        for (int x = 0; x < W; x++) {
+            int mixed = 0;
+            for (int k = 0; k < 4; k++) {
+                int sum = 0;
+                for (int j = 0; j < aa; j++)
+                    for (int i = 0; i < aa; i++) {
+                        const uint8_t *q = big + 4 * ((size_t)(y * aa + j) * (size_t)(W * aa) + (size_t)(x * aa + i));
+                        sum += q[k];
+                        if (k == 0 && (q[0] != big[0] || q[1] != big[1] || q[2] != big[2])) mixed++;
+                    }
+                int d = abs(at(small, x, y)[k] - (int)lround(sum / (double)(aa * aa)));
+                if (d > worst) worst = d, wx = x, wy = y;
+            }
+            if (mixed > 0 && mixed < aa * aa) edge++; /* some samples on the mesh, some off */
+        }
+    print_message("%s, antialias %d against the box filter of %dx%d: worst %d at (%d,%d), %d silhouette pixels\n", what,
+                  aa, W * aa, H * aa, worst, wx, wy, edge);
+    assert_true(edge > 50); /* the silhouette was exercised */
+    if (worst > 1)
+        fail_msg("%s, antialias %d: pixel (%d,%d) is %d steps off the box filter of its samples", what, aa, wx, wy, worst);
+    free(small);
+    free(big);
+}
+
 /* A frame of W x H at antialias a shades the sample grid of a frame of aW x aH at
- * antialias 1 (the camera depends on the aspect only, and this style reads neither the
- * curvature nor isolines, whose units are output pixels): each of its pixels must be the
- * box filter of the a x a pixels of the large frame. The background is opaque, so the
+ * antialias 1 (the camera depends on the aspect only): each of its pixels must be the box
+ * filter of the a x a pixels of the large frame. The background is opaque, so the
  * premultiplied mean is the straight one and 8-bit rounding stays within one step. A
  * coverage that missed a sample of a block, a sample shaded at the wrong place, a 2x2
  * block filtered twice or a resolve of the wrong size would show at the silhouette and
- * across the highlights. */
+ * across the highlights. The curvature is in output pixels and its half-width in samples
+ * is scale x antialias, so the large frame gets a times the scale (the same taps) and a
+ * times the transition chi (kappa x chi the same, exactly: powers of two): then a wrong
+ * tap shared between a block's samples (shaders/curvature.glsl) shows too, with the taps
+ * shared (a half-width of 4 and 8 samples) and apart (12). */
 static void test_supersampled_is_box_filter(void **state)
 {
     fixture *f = *state;
-    const char *fmt =
+    const char *plain =
         "{\"mesh\": \"builtin:blob\", \"width\": %d, \"height\": %d, \"antialias\": %d, \"background\": \"#203040\","
-        " \"lights\": [{\"direction\": [-0.6, 0.7, 0.4]}],"
-        " \"layers\": [{\"extent\": 180, \"falloff\": 120, \"cutoff\": 180,"
+        " \"curvature\": {\"scale\": %g}, \"lights\": [{\"direction\": [-0.6, 0.7, 0.4]}],"
+        " \"layers\": [{\"extent\": 180, \"falloff\": 120, \"cutoff\": 180, \"transition\": %g,"
         "   \"ramp\": [{\"at\": 0, \"color\": \"#f0e0c0\"}, {\"at\": 1, \"color\": \"#101010\"}]},"
         "  {\"extent\": 20, \"specularity\": 1, \"falloff\": 10, \"cutoff\": 25, \"color\": \"#80c0ff\", \"blend\": "
         "\"add\"},"
         "  {\"extent\": 60, \"specularity\": 0.6, \"anisotropy\": 0.7, \"color\": \"#ff404080\", \"blend\": \"screen\"}]}";
-    for (int aa = 2; aa <= 4; aa *= 2) {
-        char json[1024];
-        snprintf(json, sizeof json, fmt, W, H, aa);
-        uint8_t *small = render_json(f, json);
-        snprintf(json, sizeof json, fmt, W * aa, H * aa, 1);
-        uint8_t *big = render_json(f, json);
-        int worst = 0, wx = 0, wy = 0, edge = 0;
-        for (int y = 0; y < H; y++)
-            for (int x = 0; x < W; x++) {
-                int mixed = 0;
-                for (int k = 0; k < 4; k++) {
-                    int sum = 0;
-                    for (int j = 0; j < aa; j++)
-                        for (int i = 0; i < aa; i++) {
-                            const uint8_t *q = big + 4 * ((size_t)(y * aa + j) * (size_t)(W * aa) + (size_t)(x * aa + i));
-                            sum += q[k];
-                            if (k == 0 && (q[0] != big[0] || q[1] != big[1] || q[2] != big[2])) mixed++;
-                        }
-                    int d = abs(at(small, x, y)[k] - (int)lround(sum / (double)(aa * aa)));
-                    if (d > worst) worst = d, wx = x, wy = y;
-                }
-                if (mixed > 0 && mixed < aa * aa) edge++; /* some samples on the mesh, some off */
-            }
-        print_message("antialias %d against the box filter of %dx%d: worst %d at (%d,%d), %d silhouette pixels\n", aa,
-                      W * aa, H * aa, worst, wx, wy, edge);
-        assert_true(edge > 50); /* the silhouette was exercised */
-        if (worst > 1) fail_msg("antialias %d: pixel (%d,%d) is %d steps off the box filter of its samples", aa, wx, wy, worst);
-        free(small);
-        free(big);
-    }
+    const char *curved =
+        "{\"mesh\": \"builtin:blob\", \"width\": %d, \"height\": %d, \"antialias\": %d, \"background\": \"#203040\","
+        " \"curvature\": {\"scale\": %g}, \"lights\": [{\"direction\": [-0.6, 0.7, 0.4]}],"
+        " \"layers\": [{\"extent\": 100, \"falloff\": 90, \"cutoff\": 120, \"enhancement\": 40, \"transition\": %g,"
+        "   \"ramp\": [{\"at\": 0, \"color\": \"#f0e0c0\"}, {\"at\": 1, \"color\": \"#101010\"}],"
+        "   \"ramp_concave\": [{\"at\": 0, \"color\": \"#40a040\"}, {\"at\": 1, \"color\": \"#102010\"}]},"
+        "  {\"extent\": 25, \"specularity\": 1, \"falloff\": 15, \"cutoff\": 30, \"enhancement\": -20, \"transition\": "
+        "%g, \"color\": \"#ffffff\", \"blend\": \"add\"}]}";
+    expect_box_filter(f, plain, 2, 1, 1, "no curvature");
+    expect_box_filter(f, plain, 4, 1, 1, "no curvature");
+    expect_box_filter(f, curved, 2, 2, 3, "curvature, taps shared");
+    expect_box_filter(f, curved, 4, 2, 3, "curvature, taps shared");
+    expect_box_filter(f, curved, 4, 3, 3, "curvature, taps apart");
 }
 
 /* The same style renders the same bytes whatever the context drew before: a frame of the
