@@ -1068,6 +1068,12 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         return ps_error_set(err, PS_ERR_TOO_LARGE, "width", "%dx%d exceeds this GL device's limit (%d per side)", ow,
                             oh, r->max_size);
     int w = ow * aa, h = oh * aa;
+    /* The resolve pass's factor, 1 when there is none: the shading pass shades 2x2 blocks
+     * of samples for even factors (shade_key.quad), so it writes the output itself at 2
+     * and a target at half the sample rate at 4; odd factors (only the benchmark's
+     * --antialias 3) shade each sample into a sample-rate target; the floor draws at the
+     * sample rate. */
+    const int resolve = floor_only ? aa : aa % 2 == 0 ? aa / 2 : aa;
     if (ensure_target(r, w, h, ow, oh, err) != PS_OK) return err ? err->code : PS_ERR_GL;
 
     double t0 = now_ms();
@@ -1140,7 +1146,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         /* the curvature's half-width in samples (curvature.glsl) */
         int stride = (int)lroundf(s->curvature.scale * (float)aa);
         if (stride < 1) stride = 1;
-        key.quad = aa > 1;
+        key.quad = aa % 2 == 0;
         key.curv_apart = key.quad && (key.features & (SF_MU | SF_CONCAVE)) && stride > 8;
         /* the unspecialised program reads every plane: every one is written for it */
         unsigned features = opts && opts->unspecialised ? SF_ALL : key.features;
@@ -1150,7 +1156,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
                           : &r->shade[0];
         else
             sp = shade_choose(r, &key, &tm.deferred, err);
-        if (!sp || (aa > 2 && ensure_color_target(r, 1, err) != PS_OK)) {
+        if (!sp || (resolve > 1 && ensure_color_target(r, key.quad, err) != PS_OK)) {
             if (g == &tmp) free_gpu_mesh(gl, &tmp);
             return err ? err->code : PS_ERR_GL;
         }
@@ -1193,7 +1199,8 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
          * skips blocks with nothing left, so the background costs a clear instead of a
          * shader run (a discard in the shader does not skip: docs/PERFORMANCE.md). */
         const int sw = key.quad ? w / 2 : w, sh = key.quad ? h / 2 : h;
-        const GLuint fbo_shade = aa == 1 ? r->t.fbo_direct : aa == 2 ? r->t.fbo_cover : r->t.fbo_half;
+        const GLuint fbo_shade = resolve > 1 ? (key.quad ? r->t.fbo_half : r->t.fbo_c)
+                                 : key.quad ? r->t.fbo_cover : r->t.fbo_direct;
         gl->BindFramebuffer(GL_FRAMEBUFFER, fbo_shade);
         gl->Viewport(0, 0, sw, sh);
         if (key.quad) {
@@ -1213,11 +1220,11 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         gl->BindBuffer(GL_UNIFORM_BUFFER, r->ubo_layers);
         if (nl) gl->BufferSubData(GL_UNIFORM_BUFFER, 0, (GLsizeiptr)nl * LAYER_FLOATS * 4, block);
         gl->BindBufferBase(GL_UNIFORM_BUFFER, 0, r->ubo_layers);
-        const float *clear = aa > 2 ? premul : straight;
+        const float *clear = resolve > 1 ? premul : straight;
         gl->ClearColor(clear[0], clear[1], clear[2], clear[3]);
         gl->Clear(GL_COLOR_BUFFER_BIT);
         gl->UseProgram(sp->prog);
-        gl->Uniform1i(sp->premultiplied, aa > 2);
+        gl->Uniform1i(sp->premultiplied, resolve > 1);
         gl->Uniform1i(sp->nlayers, nl);
         gl->Uniform4fv(sp->background, 1, s->background);
         gl->Uniform1i(sp->ortho, cd.orthographic);
@@ -1264,10 +1271,9 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
     gl->DepthRange(0.0, 1.0);
     gl->DepthFunc(GL_LESS);
     gl->BindVertexArray(r->empty_vao);
-    /* what the resolve pass filters, and by how much: the floor's sample-rate target, or
-     * the shading pass's at antialias 4 (a 2x2 block of its texels a pixel) */
-    const GLuint tex_resolve = floor_only ? r->t.tex_color : r->t.tex_half;
-    const int resolve = floor_only ? aa : aa / 2;
+    /* what the resolve pass filters: the shading pass's target at half the sample rate
+     * (antialias 4), or one at the sample rate (the floor's, odd factors') */
+    const GLuint tex_resolve = !floor_only && aa % 2 == 0 ? r->t.tex_half : r->t.tex_color;
     gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_out);
     if (resolve > 1) {
         gl->Viewport(0, 0, ow, oh);

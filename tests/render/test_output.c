@@ -185,11 +185,14 @@ static uint8_t *render_doc(fixture *f, const char *json, const char *builtin)
     return px;
 }
 
-static uint8_t *render_json(fixture *f, const char *json)
+/* aa > 0 overrides the style's antialias factor (the benchmark's --antialias 3, which
+ * styles do not accept, goes through the same frame code) */
+static uint8_t *render_json(fixture *f, const char *json, int aa)
 {
     style *s = malloc(sizeof *s);
     ps_error err = {0};
     if (style_parse(json, strlen(json), NULL, s, &err) != PS_OK) fail_msg("%s: %s: %s", json, err.path, err.message);
+    if (aa > 0) s->antialias = aa;
     mesh *m = mesh_builtin("blob", 0, &err);
     if (!m) fail_msg("mesh: %s", err.message);
     uint8_t *px = NULL;
@@ -206,10 +209,10 @@ static uint8_t *render_json(fixture *f, const char *json)
 static void expect_box_filter(fixture *f, const char *fmt, int aa, double scale, double chi, const char *what)
 {
     char json[1536];
-    snprintf(json, sizeof json, fmt, W, H, aa, scale, chi, chi);
-    uint8_t *small = render_json(f, json);
+    snprintf(json, sizeof json, fmt, W, H, 1, scale, chi, chi);
+    uint8_t *small = render_json(f, json, aa);
     snprintf(json, sizeof json, fmt, W * aa, H * aa, 1, scale * aa, chi * aa, chi * aa);
-    uint8_t *big = render_json(f, json);
+    uint8_t *big = render_json(f, json, 0);
     int worst = 0, wx = 0, wy = 0, edge = 0;
     for (int y = 0; y < H; y++)
         for (int x = 0; x < W; x++) {
@@ -268,9 +271,11 @@ static void test_supersampled_is_box_filter(void **state)
         "%g, \"color\": \"#ffffff\", \"blend\": \"add\"}]}";
     expect_box_filter(f, plain, 2, 1, 1, "no curvature");
     expect_box_filter(f, plain, 4, 1, 1, "no curvature");
+    expect_box_filter(f, plain, 3, 1, 1, "no curvature, an odd factor");
     expect_box_filter(f, curved, 2, 2, 3, "curvature, taps shared");
     expect_box_filter(f, curved, 4, 2, 3, "curvature, taps shared");
     expect_box_filter(f, curved, 4, 3, 3, "curvature, taps apart");
+    expect_box_filter(f, curved, 3, 2, 3, "curvature, an odd factor");
 }
 
 /* The same style renders the same bytes whatever the context drew before: a frame of the
