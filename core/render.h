@@ -51,7 +51,9 @@ typedef struct render_desc {
 
 typedef struct render_timing {
     double geometry_ms, shading_ms, readback_ms; /* wall time, GL finished; the shading
-                                                    includes the curvature */
+                                                    includes the coverage pass and the
+                                                    curvature, the readback the resolve
+                                                    pass where there is one */
     double upload_ms;          /* mesh upload, 0 on a cache hit */
     int mesh_cache_hit;        /* 1 when the mesh was already resident */
     int deferred;              /* 1 when the frame shaded with a stand-in while the program
