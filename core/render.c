@@ -45,7 +45,7 @@ const char *ps_shader_source(const char *name); /* generated: shaders/ embedded 
 #define LAYER_FLOATS 72                  /* 18 vec4 of the std140 Layer struct */
 #define MAX_SAMPLES (64L * 1024 * 1024)  /* width*height*antialias^2 cap, see docs/RENDERING.md */
 #define DEG2RAD (3.14159265358979323846 / 180.0)
-#define SHADE_VARIANTS 32 /* specialised shading programs kept per context */
+#define SHADE_VARIANTS 16 /* shading programs kept per context (each 4-6 MiB of driver memory: docs/PERFORMANCE.md) */
 #define GEOM_TANGENT 1 /* r->prog_geom's index bits: the planes its geometry pass writes */
 #define GEOM_UV 2
 #define SHADE_UNROLL_MAX 8 /* more enabled layers than this: a loop (its compile grows with the layers) */
