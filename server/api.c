@@ -156,6 +156,11 @@ mesh *api_load_mesh(void *user, const char *ref, ps_error *err)
         m = sandbox_import(loc.path, loc.kind == MESHREF_STORE ? (loc.hint[0] ? loc.hint : NULL) : NULL,
                            loc.kind == MESHREF_STORE ? SANDBOX_MEMORY : SANDBOX_FILE, &a->sandbox, err);
     if (loc.kind != MESHREF_BUILTIN) metrics_mesh_import(a->metrics, m != NULL);
+    /* A mesh deleted between the request's look-up (mesh_key) and this read is gone, not
+     * an I/O fault: 404, as if the delete had come first (the soak met it: a 500). */
+    if (!m && err && err->code == PS_ERR_IO &&
+        (loc.kind == MESHREF_STORE ? !store_get(a->store, ref, NULL) : access(loc.path, F_OK) != 0))
+        ps_error_set(err, PS_ERR_NOT_FOUND, "mesh", "mesh \"%.60s\" was deleted while it was being loaded", ref);
     if (!m && err && !err->path[0]) snprintf(err->path, sizeof err->path, "mesh");
     return m;
 }

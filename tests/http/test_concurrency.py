@@ -3,10 +3,11 @@ Retry-After and the JSON error), nothing else; every PNG is the right picture.""
 import os
 import sys
 import threading
+import time
 import unittest
 
 sys.path.insert(0, os.path.dirname(__file__))
-from psdaemon import Daemon, decode_png, small_style  # noqa: E402
+from psdaemon import Daemon, decode_png, obj_grid, small_style  # noqa: E402
 
 
 def style_for(i):
@@ -17,6 +18,38 @@ def style_for(i):
 
 
 class Concurrency(unittest.TestCase):
+    def test_a_render_racing_the_delete_of_its_mesh_is_404_not_500(self):
+        # The render looks its uploaded mesh up, then a worker's loader reads the stored
+        # file in the import child: a DELETE in between used to surface as a 500 "io"
+        # (the soak met one). Each round uploads a new mesh and sends its render and,
+        # 0 to 39 ms later, its DELETE: the render must be drawn (200) or find the mesh
+        # gone (404).
+        # No imported mesh kept (--mesh-cache-bytes 1): every render reads the stored file.
+        with Daemon("--workers", "1", "--cache-bytes", "0", "--mesh-cache-bytes", "1") as d:
+            seen = {}
+            for i in range(40):
+                up = d.post("/v1/meshes", obj_grid(6 + i % 5, z=0.01 * i),
+                            headers={"Content-Type": "model/obj"})
+                self.assertIn(up.status, (200, 201), up.body)
+                mid = up.json()["id"]
+                out = {}
+
+                def render():
+                    out["render"] = d.render(small_style(width=32, height=32, mesh=mid))
+
+                t = threading.Thread(target=render)
+                t.start()
+                time.sleep(0.001 * i)  # from before the render's look-up to after its import
+                out["delete"] = d.request("DELETE", "/v1/meshes/" + mid)
+                t.join()
+                self.assertEqual(out["delete"].status, 204, out["delete"].body)
+                r = out["render"]
+                self.assertIn(r.status, (200, 404), r.body)
+                if r.status == 404:
+                    self.assertEqual(r.json()["error"]["path"], "mesh", r.body)
+                seen[r.status] = seen.get(r.status, 0) + 1
+            print("renders racing their mesh's delete:", seen, file=sys.stderr)
+
     def test_more_clients_than_the_queue(self):
         clients = 24
         with Daemon("--workers", "1", "--queue", "2", "--cache-bytes", "0", "--http-threads", "4",
