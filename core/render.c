@@ -45,7 +45,7 @@ const char *ps_shader_source(const char *name); /* generated: shaders/ embedded 
 #define LAYER_FLOATS 72                  /* 18 vec4 of the std140 Layer struct */
 #define MAX_SAMPLES (64L * 1024 * 1024)  /* width*height*antialias^2 cap, see docs/RENDERING.md */
 #define DEG2RAD (3.14159265358979323846 / 180.0)
-#define SHADE_VARIANTS 16 /* shading programs kept per context (each 4-6 MiB of driver memory: docs/PERFORMANCE.md) */
+#define SHADE_VARIANTS 16 /* shading programs kept per context (4-6 MiB of driver memory each) */
 #define GEOM_TANGENT 1 /* r->prog_geom's index bits: the planes its geometry pass writes */
 #define GEOM_UV 2
 #define SHADE_UNROLL_MAX 8 /* more enabled layers than this: a loop (its compile grows with the layers) */
@@ -108,7 +108,7 @@ typedef struct gpu_mesh {
 typedef struct target {
     int w, h;
     GLuint fbo_g, tex_surface, tex_tangent, tex_uv, rb_depth;
-    GLuint fbo_c, tex_color; /* the floor's, at antialias > 1 only: ensure_color_target */
+    GLuint fbo_c, tex_color; /* sample rate, premultiplied: the floor's and odd factors' (ensure_color_target) */
     int ow, oh;
     GLuint fbo_out, rb_out;  /* the 8-bit output, which the shading pass writes */
     GLuint fbo_direct; /* rb_out + rb_depth: antialias 1 shades (and the floor draws) the output */
@@ -1111,7 +1111,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
     gl->Disable(GL_CULL_FACE);
     double t1 = now_ms();
     /* The output holds straight alpha (transparent black where the background's alpha is
-     * 0); the floor's supersampled target holds premultiplied colour for its resolve. */
+     * 0); a target that the resolve pass filters holds premultiplied colour. */
     float straight[4], premul[4];
     for (int k = 0; k < 3; k++) {
         straight[k] = s->background[3] > 0 ? s->background[k] : 0;
@@ -1122,12 +1122,12 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         /* at antialias 1 the flat colour goes to the output itself (its rows flipped on
          * the CPU), else to a premultiplied target at the sample rate that the resolve
          * pass filters: a plain renderer's two steps */
-        if (aa > 1 && ensure_color_target(r, 0, err) != PS_OK) {
+        if (resolve > 1 && ensure_color_target(r, 0, err) != PS_OK) {
             if (g == &tmp) free_gpu_mesh(gl, &tmp);
             return err ? err->code : PS_ERR_GL;
         }
-        const float *clear = aa > 1 ? premul : straight;
-        gl->BindFramebuffer(GL_FRAMEBUFFER, aa > 1 ? r->t.fbo_c : r->t.fbo_direct);
+        const float *clear = resolve > 1 ? premul : straight;
+        gl->BindFramebuffer(GL_FRAMEBUFFER, resolve > 1 ? r->t.fbo_c : r->t.fbo_direct);
         gl->ClearColor(clear[0], clear[1], clear[2], clear[3]);
         gl->Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
         gl->UseProgram(r->prog_flat);
@@ -1151,10 +1151,10 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         /* the unspecialised program reads every plane: every one is written for it */
         unsigned features = opts && opts->unspecialised ? SF_ALL : key.features;
         shade_prog *sp;
-        if (opts && opts->unspecialised)
-            sp = key.quad ? shade_get(r, &(shade_key){.features = SF_ALL, .nl = -1, .quad = 1, .curv_apart = stride > 8}, err)
-                          : &r->shade[0];
-        else
+        if (opts && opts->unspecialised) {
+            const shade_key all = {.features = SF_ALL, .nl = -1, .quad = 1, .curv_apart = stride > 8};
+            sp = key.quad ? shade_get(r, &all, err) : &r->shade[0];
+        } else
             sp = shade_choose(r, &key, &tm.deferred, err);
         if (!sp || (resolve > 1 && ensure_color_target(r, key.quad, err) != PS_OK)) {
             if (g == &tmp) free_gpu_mesh(gl, &tmp);

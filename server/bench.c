@@ -6,9 +6,11 @@
  *   parse + validate (style_parse), canonical JSON (the daemon's cache key),
  *   mesh resolve cold (built-in generation, or an assimp import in-process and, for
  *   library files, in the sandboxed child the daemon uses) and warm (a meshcache hit),
- *   GPU upload (once per context), then per frame: geometry, shading (with the
- *   curvature, which it computes where a layer reads it), readback (resolve +
- *   glReadPixels) as render_frame reports them with glFinish between stages, the whole frame without those finishes (what the pool would pay if it did not
+ *   GPU upload (once per context), then per frame: geometry, shading (with the coverage
+ *   pass above antialias 1 and the curvature, computed where a layer reads it), readback
+ *   (glReadPixels, after the resolve pass where there is one) as render_frame reports
+ *   them with glFinish between stages, the whole frame without those finishes (what the
+ *   pool would pay if it did not
  *   ask for stage times), and the PNG encode at the daemon's default settings and at
  *   the alternatives compared (size against speed).
  * Full and floor frames are interleaved in one loop so that machine noise hits both alike.
@@ -536,7 +538,7 @@ int cli_bench(int argc, char **argv)
     header(&o, "full: the style's layers");
     row(&o, "full_geometry", "geometry pass", &full.geometry);
     row(&o, "full_shading", "shading pass", &full.shading);
-    row(&o, "full_readback", "resolve + readback", &full.readback);
+    row(&o, "full_readback", "readback (+ resolve at aa 4)", &full.readback);
     row(&o, "full_staged", "sum of stages (glFinish between)", &full.staged);
     row(&o, "full_frame", "frame, no stage timing", &full.frame);
     row(&o, "full_encode", "encode PNG (daemon default)", &full.encode);

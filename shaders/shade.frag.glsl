@@ -63,11 +63,11 @@
 #ifndef PS_F_OVER
 #define PS_F_OVER 1     // some layer blends with alpha, multiply or screen
 #endif
-#ifndef PS_AA
-#define PS_AA 1         // samples per invocation along x and along y: 1 or 2
-#endif
 #ifndef PS_F_RAMP
 #define PS_F_RAMP 1     // some layer's colour varies along u (its ramp is read per sample)
+#endif
+#ifndef PS_AA
+#define PS_AA 1         // samples per invocation along x and along y: 1 or 2
 #endif
 
 struct Layer {
@@ -273,8 +273,9 @@ void shade_layer(int i, int F, Sample S, inout vec4 acc, inout float iso_u)
     }
 }
 
-// One sample of the grid (c: its texel, s: its surface texel, on the mesh) shaded: the
-// layers composited over acc (premultiplied), iso_u the isolines' layer's raw u.
+// One sample of the grid (c: its texel, sf: its surface texel, kappa: its curvature)
+// shaded: the layers composited over acc (premultiplied), iso_u the isolines' layer's raw
+// u. Off the mesh the values are meaningless and add_sample discards them.
 void shade_sample(ivec2 c, uvec2 sf, float kappa, inout vec4 acc, inout float iso_u)
 {
     Sample S;
@@ -373,6 +374,7 @@ void main()
 #endif
     add_sample(base, sf, kappa, bg, sum);
 #endif
-    o_color = u_premultiplied || sum.a <= 0.0 ? (u_premultiplied ? sum : vec4(0.0))
-                                              : vec4(clamp(sum.rgb / sum.a, 0.0, 1.0), sum.a);
+    // straight alpha as resolve.frag.glsl makes it: transparent black where nothing covers
+    vec4 straight = sum.a > 0.0 ? vec4(clamp(sum.rgb / sum.a, 0.0, 1.0), sum.a) : vec4(0.0);
+    o_color = u_premultiplied ? sum : straight;
 }

@@ -234,7 +234,8 @@ static void expect_box_filter(fixture *f, const char *fmt, int aa, double scale,
                   aa, W * aa, H * aa, worst, wx, wy, edge);
     assert_true(edge > 50); /* the silhouette was exercised */
     if (worst > 1)
-        fail_msg("%s, antialias %d: pixel (%d,%d) is %d steps off the box filter of its samples", what, aa, wx, wy, worst);
+        fail_msg("%s, antialias %d: pixel (%d,%d) is %d steps off the box filter of its samples", what, aa, wx, wy,
+                 worst);
     free(small);
     free(big);
 }
@@ -260,7 +261,8 @@ static void test_supersampled_is_box_filter(void **state)
         "   \"ramp\": [{\"at\": 0, \"color\": \"#f0e0c0\"}, {\"at\": 1, \"color\": \"#101010\"}]},"
         "  {\"extent\": 20, \"specularity\": 1, \"falloff\": 10, \"cutoff\": 25, \"color\": \"#80c0ff\", \"blend\": "
         "\"add\"},"
-        "  {\"extent\": 60, \"specularity\": 0.6, \"anisotropy\": 0.7, \"color\": \"#ff404080\", \"blend\": \"screen\"}]}";
+        "  {\"extent\": 60, \"specularity\": 0.6, \"anisotropy\": 0.7, \"color\": \"#ff404080\","
+        "   \"blend\": \"screen\"}]}";
     const char *curved =
         "{\"mesh\": \"builtin:blob\", \"width\": %d, \"height\": %d, \"antialias\": %d, \"background\": \"#203040\","
         " \"curvature\": {\"scale\": %g}, \"lights\": [{\"direction\": [-0.6, 0.7, 0.4]}],"
