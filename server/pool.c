@@ -81,7 +81,6 @@ static bool open_gl(worker *w, renderer *rd, char *why, size_t n)
         rd->proc = rproc_open(&pd, &ri, why, n);
         if (!rd->proc) return false;
     } else {
-        rproc_tune_malloc(); /* the contexts are in this process */
         rd->gl = gl_backend_open(&d->backend, &err);
         if (!rd->gl) {
             snprintf(why, n, "%s", err.message);

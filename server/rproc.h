@@ -83,9 +83,17 @@ int rproc_child_main(int argc, char **argv);
  * back and faults it in again on the next frame: 360,000 more page faults over 45
  * frames of a 110k-triangle mesh, 1.15-1.25x the frame (docs/PERFORMANCE.md). Fixed
  * thresholds instead: blocks up to RPROC_MMAP_THRESHOLD come from the heap, and up to
- * RPROC_TRIM_THRESHOLD free at its top stays there. Nothing is changed when
- * GLIBC_TUNABLES names a malloc setting (the person running it chose) or off glibc.
- * Returns whether the settings were applied. Call once, early. */
+ * RPROC_TRIM_THRESHOLD free at its top stays there. And one arena: a thread's own arena
+ * is a chain of 64 MiB mappings, and glibc unmaps a mapping of the chain as soon as it
+ * is empty, whatever the trim threshold; the daemon with its contexts in threads had
+ * the frame's driver buffers spill from the worker's first mapping into a second one,
+ * mapped and unmapped each frame (2,300 page faults a frame of the 110k-triangle mesh in
+ * two daemons of three, 30 in the third: test_render_processes). The main arena grows by
+ * brk and keeps to the trim threshold; the threads share its lock (their tcaches take
+ * the small blocks). Nothing is changed when GLIBC_TUNABLES names a malloc setting (the
+ * person running it chose) or off glibc. Returns whether the settings were applied.
+ * Call once, before the process starts a thread that allocates: a thread keeps the
+ * arena its first allocation took. */
 #define RPROC_MMAP_THRESHOLD (16 << 20)
 #define RPROC_TRIM_THRESHOLD (32 << 20)
 bool rproc_tune_malloc(void);

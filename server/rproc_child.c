@@ -99,7 +99,8 @@ bool rproc_tune_malloc(void)
 #ifdef __GLIBC__
     const char *t = getenv("GLIBC_TUNABLES");
     if (t && strstr(t, "glibc.malloc.")) return false;
-    return mallopt(M_MMAP_THRESHOLD, RPROC_MMAP_THRESHOLD) == 1 && mallopt(M_TRIM_THRESHOLD, RPROC_TRIM_THRESHOLD) == 1;
+    return mallopt(M_MMAP_THRESHOLD, RPROC_MMAP_THRESHOLD) == 1 && mallopt(M_TRIM_THRESHOLD, RPROC_TRIM_THRESHOLD) == 1 &&
+           mallopt(M_ARENA_MAX, 1) == 1;
 #else
     return false;
 #endif

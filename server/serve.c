@@ -102,6 +102,8 @@ int serve_main(int argc, char **argv)
         setenv("LP_NUM_THREADS", n, 1);
     }
 
+    if (!cfg.render_processes) rproc_tune_malloc(); /* the contexts are in this process */
+
     /* Every thread created from here on inherits this mask: the signals are taken by
      * sigtimedwait below, never by an asynchronous handler in some random thread. */
     sigset_t stop;

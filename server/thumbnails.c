@@ -400,7 +400,6 @@ static void *thumb_gl_thread(void *arg)
 {
     thumb_gl *g = arg;
     thumb_run *R = g->run;
-    rproc_tune_malloc();
     g->ctx = gl_backend_open(&R->o->backend, &g->err);
     if (g->ctx) {
         g->r = render_create(g->ctx, NULL, &g->err);
@@ -629,6 +628,7 @@ static bool thumb_run_local(thumb_run *R)
         return false;
     }
     R->gl_alive = nctx;
+    rproc_tune_malloc(); /* before the threads: the contexts are in this process */
     for (int i = 0; i < nctx; i++) {
         gls[i] = (thumb_gl){.run = R, .index = i};
         if (pthread_create(&gls[i].thread, NULL, thumb_gl_thread, &gls[i]) != 0) {

@@ -173,8 +173,10 @@ class RenderProcesses(unittest.TestCase):
         # moving ones, the driver's buffers for a 110k-triangle mesh are given back to the
         # kernel after each frame and faulted in again by the next: 6,000-6,900 page faults
         # a frame here (1.15-1.25x the frame). With the settings a render process faults
-        # none; the daemon with the contexts in its threads 30-1,800 (its HTTP threads
-        # fault their buffers in, and the worker's arena is shared with them).
+        # none; the daemon with the contexts in its threads 30-40 (its HTTP threads fault
+        # their buffers in). Before the settings kept one arena, that daemon faulted 2,300
+        # a frame in two runs of three: the worker's thread arena mapped a second heap for
+        # each frame's driver buffers and unmapped it after (server/rproc.h).
         glb = os.path.join(ASSIMP_MODELS, "glTF2", "2CylinderEngine-glTF-Binary", "2CylinderEngine.glb")
         with open(glb, "rb") as f:
             data = f.read()
@@ -200,7 +202,7 @@ class RenderProcesses(unittest.TestCase):
                 per_frame = (minor_faults(pid) - f0) / n
                 if os.environ.get("PS_SANITIZED"):
                     continue  # ASan's allocator replaces glibc's (and ignores mallopt)
-                self.assertLess(per_frame, 2500 if mode else 200, "page faults a frame of the 110k-triangle mesh")
+                self.assertLess(per_frame, 400 if mode else 200, "page faults a frame of the 110k-triangle mesh")
 
     def test_render_processes_end_with_the_daemon(self):
         for sig in (signal.SIGTERM, signal.SIGKILL):
