@@ -20,11 +20,12 @@
  * shades with the program for its features alone (the layers in a loop) and
  * render_prepare, called when the context is idle, builds the per-layer one.
  *
- * The shading pass runs at the output rate above antialias 1: an invocation shades the
- * 2x2 samples of a block (shade_key.quad, PS_AA 2) and averages them, because llvmpipe
- * pays a full-screen pass's per-invocation work (its depth test, set-up, the colour
- * write) for every invocation whatever its shader does; at antialias 2 that block is the
- * output pixel and the resolve pass is gone. */
+ * An invocation of the shading pass shades the 2x2 samples of a block (shade_key.quad,
+ * PS_AA 2), because llvmpipe pays a full-screen pass's per-invocation work (its depth
+ * test, set-up, the colour write) for every invocation whatever its shader does: at
+ * antialias 2 it averages them into the output pixel and the resolve pass is gone; at
+ * antialias 1 it writes each of the four pixels to a plane of its own (shade_key.split:
+ * the pixels at one place of their 2x2 blocks), which the readback interleaves. */
 #include "render.h"
 
 #include <math.h>
@@ -86,6 +87,7 @@ typedef struct shade_key {
     int quad; /* 1: each invocation shades a 2x2 block of samples (PS_AA 2: antialias 2 and 4) */
     int curv_apart; /* quad, the curvature read and its stride above 8: its taps are not
                      * shared between the block's samples (PS_CURV_SHARED 0) */
+    int split; /* quad at antialias 1: each sample of a block to its own output (PS_SPLIT) */
 } shade_key;
 
 /* One shading program and its uniform locations. */
@@ -111,10 +113,13 @@ typedef struct target {
     GLuint fbo_c, tex_color; /* sample rate, premultiplied: the floor's and odd factors' (ensure_color_target) */
     int ow, oh;
     GLuint fbo_out, rb_out;  /* the 8-bit output, which the shading pass writes */
-    GLuint fbo_direct; /* rb_out + rb_depth: antialias 1 shades (and the floor draws) the output */
-    /* antialias > 1: the shading pass's depth, at half the sample rate (a 2x2 block of
-     * samples per invocation), with rb_out (antialias 2) or with tex_half (antialias 4) */
+    GLuint fbo_direct; /* rb_out + rb_depth: the floor draws the output at antialias 1 */
+    /* the shading pass's depth, at half the sample rate (a 2x2 block of samples per
+     * invocation), with rb_out (antialias 2), tex_half (antialias 4) or the planes below */
     GLuint rb_cover, fbo_cover, fbo_half, tex_half;
+    /* antialias 1: the shading pass's four outputs, one per place in a 2x2 block of
+     * pixels (RGBA8, at half the size each way), with rb_cover; interleaved on readback */
+    GLuint fbo_split, rb_split[4];
 } target;
 
 struct render_ctx {
@@ -236,7 +241,8 @@ static GLuint program(GladGLContext *gl, const char *vs_name, const char *fs_nam
 
 static bool shade_key_equal(const shade_key *a, const shade_key *b)
 {
-    if (a->features != b->features || a->nl != b->nl || a->quad != b->quad || a->curv_apart != b->curv_apart)
+    if (a->features != b->features || a->nl != b->nl || a->quad != b->quad || a->curv_apart != b->curv_apart ||
+        a->split != b->split)
         return false;
     for (int i = 0; i < a->nl; i++)
         if (a->layer[i] != b->layer[i]) return false;
@@ -260,9 +266,9 @@ static ps_code shade_build(GladGLContext *gl, const shade_key *key, shade_prog *
     }
     memset(sp, 0, sizeof *sp);
     sp->key = *key;
-    n += snprintf(defs + n, sizeof defs - (size_t)n, "#define PS_AA %d\n#define PS_CURV_SHARED %d\n",
-                  key->quad ? 2 : 1, !key->curv_apart);
-    bool plain = key->features == SF_ALL && key->nl < 0 && !key->quad && !key->curv_apart;
+    n += snprintf(defs + n, sizeof defs - (size_t)n, "#define PS_AA %d\n#define PS_CURV_SHARED %d\n#define PS_SPLIT %d\n",
+                  key->quad ? 2 : 1, !key->curv_apart, key->split);
+    bool plain = key->features == SF_ALL && key->nl < 0 && !key->quad && !key->curv_apart && !key->split;
     sp->prog = program_defs(gl, "fullscreen.vert.glsl", "shade.frag.glsl", plain ? NULL : defs, err);
     if (!sp->prog) return err ? err->code : PS_ERR_GL;
 #define SLOC(field, name) sp->field = gl->GetUniformLocation(sp->prog, name)
@@ -420,12 +426,12 @@ static GLuint make_tex(GladGLContext *gl, GLenum ifmt, GLenum fmt, GLenum type, 
 
 static void free_target(GladGLContext *gl, target *t)
 {
-    GLuint fbos[] = {t->fbo_g, t->fbo_c, t->fbo_out, t->fbo_direct, t->fbo_cover, t->fbo_half};
+    GLuint fbos[] = {t->fbo_g, t->fbo_c, t->fbo_out, t->fbo_direct, t->fbo_cover, t->fbo_half, t->fbo_split};
     GLuint texs[] = {t->tex_surface, t->tex_tangent, t->tex_color, t->tex_uv, t->tex_half};
-    GLuint rbs[] = {t->rb_depth, t->rb_out, t->rb_cover};
-    gl->DeleteFramebuffers(6, fbos);
+    GLuint rbs[] = {t->rb_depth, t->rb_out, t->rb_cover, t->rb_split[0], t->rb_split[1], t->rb_split[2], t->rb_split[3]};
+    gl->DeleteFramebuffers(7, fbos);
     gl->DeleteTextures(5, texs);
-    gl->DeleteRenderbuffers(3, rbs);
+    gl->DeleteRenderbuffers(7, rbs);
     memset(t, 0, sizeof *t);
 }
 
@@ -437,6 +443,7 @@ static ps_code ensure_target(render_ctx *r, int w, int h, int ow, int oh, ps_err
     target *t = &r->t;
     if (w <= t->w && h <= t->h && ow <= t->ow && oh <= t->oh) return PS_OK;
     int nw = w > t->w ? w : t->w, nh = h > t->h ? h : t->h;
+    nw += nw & 1, nh += nh & 1; /* even: a 2x2 block of samples never reads past the plane */
     int now_ = ow > t->ow ? ow : t->ow, noh = oh > t->oh ? oh : t->oh;
     free_target(gl, t);
     t->w = nw, t->h = nh, t->ow = now_, t->oh = noh;
@@ -512,6 +519,36 @@ static ps_code ensure_color_target(render_ctx *r, int half, ps_error *err)
         gl->DeleteTextures(1, tex);
         *fbo = *tex = 0;
         return ps_error_set(err, PS_ERR_GL, NULL, "cannot allocate a %dx%d colour target (out of GL memory?)", w, h);
+    }
+    return PS_OK;
+}
+
+/* The shading pass's four RGBA8 planes at antialias 1 (shade_key.split), each at half
+ * the output size each way, with the coverage depth: made at the first frame that needs
+ * them, for the targets' current size, like the colour targets above. */
+static ps_code ensure_split_target(render_ctx *r, ps_error *err)
+{
+    GladGLContext *gl = r->gl;
+    target *t = &r->t;
+    if (t->fbo_split) return PS_OK;
+    const int w = (t->ow + 1) / 2, h = (t->oh + 1) / 2;
+    gl->GenRenderbuffers(4, t->rb_split);
+    gl->GenFramebuffers(1, &t->fbo_split);
+    gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo_split);
+    for (int k = 0; k < 4; k++) {
+        gl->BindRenderbuffer(GL_RENDERBUFFER, t->rb_split[k]);
+        gl->RenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, w, h);
+        gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0 + (GLenum)k, GL_RENDERBUFFER, t->rb_split[k]);
+    }
+    gl->FramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, t->rb_cover);
+    const GLenum bufs[] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1, GL_COLOR_ATTACHMENT2, GL_COLOR_ATTACHMENT3};
+    gl->DrawBuffers(4, bufs);
+    if (gl->CheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE || gl->GetError() != GL_NO_ERROR) {
+        gl->DeleteFramebuffers(1, &t->fbo_split);
+        gl->DeleteRenderbuffers(4, t->rb_split);
+        t->fbo_split = 0;
+        memset(t->rb_split, 0, sizeof t->rb_split);
+        return ps_error_set(err, PS_ERR_GL, NULL, "cannot allocate four %dx%d colour planes (out of GL memory?)", w, h);
     }
     return PS_OK;
 }
@@ -907,6 +944,26 @@ static void flip_rows(uint8_t *px, int w, int h)
     }
 }
 
+/* The four planes of a split frame (each hw x hh RGBA8 pixels, rows bottom-up; plane k
+ * holds the pixels at (2i + (k & 1), 2j + (k >> 1))) interleaved into the w x h image,
+ * its top row first. */
+static void interleave_split(const uint8_t *planes, int hw, int hh, uint8_t *px, int w, int h)
+{
+    const size_t plane = (size_t)hw * (size_t)hh;
+    const uint32_t *p = (const uint32_t *)(const void *)planes;
+    uint32_t *out = (uint32_t *)(void *)px;
+    for (int y = 0; y < h; y++) {
+        const uint32_t *a = p + (size_t)(2 * (y & 1)) * plane + (size_t)(y >> 1) * (size_t)hw, *b = a + plane;
+        uint32_t *row = out + (size_t)(h - 1 - y) * (size_t)w;
+        int x = 0;
+        for (; x + 1 < w; x += 2) {
+            row[x] = a[x >> 1];
+            row[x + 1] = b[x >> 1];
+        }
+        if (x < w) row[x] = a[x >> 1];
+    }
+}
+
 /* Waits until the work issued so far is done, as glFinish does. On a serialized context
  * the driver lock is released for the wait itself: the pass is flushed under the lock,
  * then a fence is waited on outside it (a fence wait touches no scene: gl_backend.h), so
@@ -957,7 +1014,8 @@ static shade_prog *shade_choose(render_ctx *r, const shade_key *key, int *deferr
         r->npending++;
     }
     *deferred = 1;
-    shade_key loop = {.features = key->features, .nl = -1, .quad = key->quad, .curv_apart = key->curv_apart};
+    shade_key loop = {
+        .features = key->features, .nl = -1, .quad = key->quad, .curv_apart = key->curv_apart, .split = key->split};
     return shade_get(r, &loop, err);
 }
 
@@ -965,11 +1023,14 @@ static shade_prog *shade_choose(render_ctx *r, const shade_key *key, int *deferr
  * that the driver compiles its code for that state now: llvmpipe generates a fragment
  * shader's machine code at the first draw with a given program and state, not at link
  * time. The pixel it may leave is cleared by the next frame. Needs the targets, which the
- * frame that queued sp made. */
+ * frame that queued sp made (the split planes made again here if a larger frame since
+ * made new targets). */
 static void shade_prime(render_ctx *r, const shade_prog *sp)
 {
     GladGLContext *gl = r->gl;
-    gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_direct);
+    if (sp->key.split && ensure_split_target(r, NULL) != PS_OK) return; /* primed by its first frame */
+    /* the framebuffer's formats are part of llvmpipe's state: the one frames of sp use */
+    gl->BindFramebuffer(GL_FRAMEBUFFER, sp->key.split ? r->t.fbo_split : r->t.fbo_direct);
     gl->Viewport(0, 0, 1, 1);
     gl->Disable(GL_BLEND);
     gl->Enable(GL_DEPTH_TEST);
@@ -1074,6 +1135,9 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
      * --antialias 3) shade each sample into a sample-rate target; the floor draws at the
      * sample rate. */
     const int resolve = floor_only ? aa : aa % 2 == 0 ? aa / 2 : aa;
+    /* antialias 1: the shading pass writes four planes of the pixels at one place of a
+     * 2x2 block each (shade_key.split), interleaved on readback */
+    const int split = !floor_only && aa == 1;
     if (ensure_target(r, w, h, ow, oh, err) != PS_OK) return err ? err->code : PS_ERR_GL;
 
     double t0 = now_ms();
@@ -1146,17 +1210,19 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         /* the curvature's half-width in samples (curvature.glsl) */
         int stride = (int)lroundf(s->curvature.scale * (float)aa);
         if (stride < 1) stride = 1;
-        key.quad = aa % 2 == 0;
+        key.quad = aa % 2 == 0 || aa == 1;
+        key.split = aa == 1;
         key.curv_apart = key.quad && (key.features & (SF_MU | SF_CONCAVE)) && stride > 8;
         /* the unspecialised program reads every plane: every one is written for it */
         unsigned features = opts && opts->unspecialised ? SF_ALL : key.features;
         shade_prog *sp;
         if (opts && opts->unspecialised) {
-            const shade_key all = {.features = SF_ALL, .nl = -1, .quad = 1, .curv_apart = stride > 8};
+            const shade_key all = {.features = SF_ALL, .nl = -1, .quad = 1, .curv_apart = stride > 8, .split = aa == 1};
             sp = key.quad ? shade_get(r, &all, err) : &r->shade[0];
         } else
             sp = shade_choose(r, &key, &tm.deferred, err);
-        if (!sp || (resolve > 1 && ensure_color_target(r, key.quad, err) != PS_OK)) {
+        if (!sp || (resolve > 1 && ensure_color_target(r, key.quad, err) != PS_OK) ||
+            (key.split && ensure_split_target(r, err) != PS_OK)) {
             if (g == &tmp) free_gpu_mesh(gl, &tmp);
             return err ? err->code : PS_ERR_GL;
         }
@@ -1187,20 +1253,20 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         double t2 = now_ms();
         tm.geometry_ms = t2 - t1;
         gl->BindVertexArray(r->empty_vao);
-        /* The shading pass: an invocation per sample at antialias 1, per 2x2 block of
-         * samples above (the output pixel itself at antialias 2; at 4, a texel of a
-         * premultiplied target at half the sample rate that the resolve pass filters
-         * again), so that a supersampled frame pays a full-screen pass's per-invocation
-         * work a quarter as often and needs no resolve pass at antialias 2. It runs only
-         * where the mesh is: its triangle is pushed to depth 1 (glDepthRange(1, 1)) and
-         * tested GREATER against a depth that is 1 exactly where no sample of the
-         * invocation is on the mesh: at antialias 1 the geometry's own, else the coverage
-         * pass's (coverage.frag.glsl). llvmpipe tests depth before the fragment shader and
+        /* The shading pass: an invocation per 2x2 block of samples (at antialias 2 the
+         * output pixel itself; at 4, a texel of a premultiplied target at half the sample
+         * rate that the resolve pass filters again; at 1, four pixels, one to each of the
+         * split planes; per sample only at the benchmark's odd factors), so that a frame
+         * pays a full-screen pass's per-invocation work a quarter as often and needs no
+         * resolve pass at antialias 1 and 2. It runs only where the mesh is: its triangle
+         * is pushed to depth 1 (glDepthRange(1, 1)) and tested GREATER against a depth
+         * that is 1 exactly where no sample of the invocation is on the mesh: the
+         * coverage pass's (coverage.frag.glsl), or at odd factors the geometry's own. llvmpipe tests depth before the fragment shader and
          * skips blocks with nothing left, so the background costs a clear instead of a
          * shader run (a discard in the shader does not skip: docs/PERFORMANCE.md). */
-        const int sw = key.quad ? w / 2 : w, sh = key.quad ? h / 2 : h;
+        const int sw = key.quad ? (w + 1) / 2 : w, sh = key.quad ? (h + 1) / 2 : h;
         const GLuint fbo_shade = resolve > 1 ? (key.quad ? r->t.fbo_half : r->t.fbo_c)
-                                 : key.quad ? r->t.fbo_cover : r->t.fbo_direct;
+                                 : key.split ? r->t.fbo_split : r->t.fbo_cover;
         gl->BindFramebuffer(GL_FRAMEBUFFER, fbo_shade);
         gl->Viewport(0, 0, sw, sh);
         if (key.quad) {
@@ -1290,8 +1356,27 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
     }
     gl->PixelStorei(GL_PACK_ALIGNMENT, 1);
     if (gl_backend_serialized(r->ctx)) wait_idle(r); /* the readback's own wait, unlocked */
-    gl->ReadPixels(0, 0, ow, oh, GL_RGBA, GL_UNSIGNED_BYTE, px);
-    if (resolve <= 1) flip_rows(px, ow, oh); /* else the resolve pass flipped them */
+    if (split) {
+        const int hw = (ow + 1) / 2, hh = (oh + 1) / 2;
+        const size_t plane = (size_t)hw * (size_t)hh * 4;
+        uint8_t *planes = malloc(4 * plane);
+        if (!planes) {
+            free(px);
+            if (g == &tmp) free_gpu_mesh(gl, &tmp);
+            return ps_error_set(err, PS_ERR_NOMEM, NULL, "out of memory for a %dx%d image", ow, oh);
+        }
+        gl->BindFramebuffer(GL_FRAMEBUFFER, r->t.fbo_split);
+        for (int k = 0; k < 4; k++) {
+            gl->ReadBuffer(GL_COLOR_ATTACHMENT0 + (GLenum)k);
+            gl->ReadPixels(0, 0, hw, hh, GL_RGBA, GL_UNSIGNED_BYTE, planes + (size_t)k * plane);
+        }
+        gl->ReadBuffer(GL_COLOR_ATTACHMENT0);
+        interleave_split(planes, hw, hh, px, ow, oh);
+        free(planes);
+    } else {
+        gl->ReadPixels(0, 0, ow, oh, GL_RGBA, GL_UNSIGNED_BYTE, px);
+        if (resolve <= 1) flip_rows(px, ow, oh); /* else the resolve pass flipped them */
+    }
     tm.readback_ms = now_ms() - t4;
     gl->BindVertexArray(0);
     if (g == &tmp) free_gpu_mesh(gl, &tmp);

@@ -11,10 +11,11 @@
  *   2. shading pass: one full-screen draw evaluating every enabled layer per sample
  *      (u, I(u), K(u), anisotropy, tau~) and compositing them over the background, with
  *      the view-centered mean curvature kappa from the screen-space normals around the
- *      sample where a layer reads it (shaders/curvature.glsl); above antialias 1 each
- *      invocation shades a 2x2 block of samples and averages them (a coverage pass
- *      first marks the blocks on the mesh), so at antialias 1 and 2 it writes the 8-bit
- *      straight-alpha output itself;
+ *      sample where a layer reads it (shaders/curvature.glsl); each invocation shades a
+ *      2x2 block of samples (a coverage pass first marks the blocks on the mesh): at
+ *      antialias 2 it averages them into the 8-bit straight-alpha output itself, at
+ *      antialias 1 it writes each to one of four planes (a pixel's place in its 2x2
+ *      block) that the readback interleaves;
  *   3. at antialias 4 a resolve pass (box filter over 2x2 blocks, un-premultiply), then
  *      the readback.
  * beta and gamma come from the CPU (shading.h). Keyframes are evaluated at s->time and

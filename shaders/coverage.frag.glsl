@@ -1,9 +1,9 @@
 #version 330 core
-// Coverage, at antialias > 1: for each 2x2 block of samples that one invocation of the
-// shading pass shades (shade.frag.glsl, PS_AA 2), the depth 0 where one of them is on the
-// mesh (the surface plane: surface.glsl, inserted by core/render.c) and 1 where none is.
-// The shading pass tests its depth against it as it does against the geometry's depth at
-// antialias 1, so that llvmpipe skips the blocks of background before the shader.
+// Coverage, at even antialias factors and at 1: for each 2x2 block of samples that one
+// invocation of the shading pass shades (shade.frag.glsl, PS_AA 2), the depth 0 where one
+// of them is on the mesh (the surface plane: surface.glsl, inserted by core/render.c) and
+// 1 where none is. The shading pass tests its depth against it, so that llvmpipe skips
+// the blocks of background before the shader.
 
 void main()
 {

@@ -69,6 +69,9 @@
 #ifndef PS_AA
 #define PS_AA 1         // samples per invocation along x and along y: 1 or 2
 #endif
+#ifndef PS_SPLIT
+#define PS_SPLIT 0      // with PS_AA 2: each sample its own output (antialias 1), not their mean
+#endif
 
 struct Layer {
     vec4 a;        // alpha (specularity), tau (rad), beta, gamma
@@ -105,7 +108,11 @@ uniform vec4 u_iso_color;        // straight alpha
 uniform float u_iso_width;       // in samples
 
 uniform bool u_premultiplied;    // write premultiplied colour for the resolve pass (antialias 4)
+#if PS_SPLIT
+layout(location = 0) out vec4 o_split[4]; // the block's four samples, straight alpha, 8 bits
+#else
 out vec4 o_color;                // straight alpha (8 bits), or premultiplied
+#endif
 
 vec3 blend_fn(int mode, vec3 cb, vec3 cs)
 {
@@ -331,21 +338,27 @@ void add_sample(ivec2 c, uvec2 sf, float kappa, vec4 bg, inout vec4 sum)
     sum += clamp(surface_on(sf) ? acc : bg, 0.0, 1.0);
 }
 
+vec4 straighten(vec4 sum)
+{
+    return sum.a > 0.0 ? vec4(clamp(sum.rgb / sum.a, 0.0, 1.0), sum.a) : vec4(0.0);
+}
+
 // One invocation: PS_AA x PS_AA samples of the grid, box-filtered, in the order (0,0),
 // (1,0), (0,1), (1,1) either way: written out in the programs whose layers are (0.76x the
 // frame of six layers at 256², antialias 2, against a loop), in a loop in those that loop
 // over the layers (the stand-ins, styles of many layers), whose compile it keeps at what
 // one sample costs (written out, four times the code: 0.5 s against 1.3 s for 16 layers
-// without Mesa's shader cache; NIR leaves a loop this large rolled). The
-// result is the output pixel itself, with straight alpha (rows bottom-up: flipped on the
-// CPU), or with u_premultiplied a texel that the resolve pass filters again (antialias 4).
-// Only invocations with a sample on the mesh run (the depth test: core/render.c); the
-// others keep the clear.
+// without Mesa's shader cache; NIR leaves a loop this large rolled). The result is the
+// output pixel itself, with straight alpha (rows bottom-up: flipped on the CPU), or with
+// u_premultiplied a texel that the resolve pass filters again (antialias 4). With
+// PS_SPLIT (antialias 1, where a sample is a pixel) the four are not averaged: each goes
+// to its own output, a plane of the pixels at one place of the 2x2 blocks, which the
+// readback interleaves (core/render.c). Only invocations with a sample on the mesh run
+// (the depth test: core/render.c); the others keep the clear.
 void main()
 {
     ivec2 base = ivec2(gl_FragCoord.xy) * PS_AA;
     vec4 bg = vec4(u_background.rgb * u_background.a, u_background.a);
-    vec4 sum = vec4(0.0);
 #if PS_AA == 2
     uvec2 s00 = texelFetch(u_surface, base, 0).xy, s10 = texelFetch(u_surface, base + ivec2(1, 0), 0).xy;
     uvec2 s01 = texelFetch(u_surface, base + ivec2(0, 1), 0).xy, s11 = texelFetch(u_surface, base + ivec2(1, 1), 0).xy;
@@ -355,6 +368,25 @@ void main()
 #else
     vec4 kappa = vec4(0.0);
 #endif
+#if PS_SPLIT
+    vec4 c0 = vec4(0.0), c1 = c0, c2 = c0, c3 = c0;
+#ifdef PS_UNROLLED
+    add_sample(base, s00, kappa.x, bg, c0);
+    add_sample(base + ivec2(1, 0), s10, kappa.y, bg, c1);
+    add_sample(base + ivec2(0, 1), s01, kappa.z, bg, c2);
+    add_sample(base + ivec2(1, 1), s11, kappa.w, bg, c3);
+#else
+    uvec2 s[4] = uvec2[4](s00, s10, s01, s11);
+    vec4 c[4] = vec4[4](c0, c1, c2, c3);
+    for (int k = 0; k < 4; k++) add_sample(base + ivec2(k & 1, k >> 1), s[k], kappa[k], bg, c[k]);
+    c0 = c[0], c1 = c[1], c2 = c[2], c3 = c[3];
+#endif
+    o_split[0] = straighten(c0);
+    o_split[1] = straighten(c1);
+    o_split[2] = straighten(c2);
+    o_split[3] = straighten(c3);
+#else
+    vec4 sum = vec4(0.0);
 #ifdef PS_UNROLLED
     add_sample(base, s00, kappa.x, bg, sum);
     add_sample(base + ivec2(1, 0), s10, kappa.y, bg, sum);
@@ -365,6 +397,8 @@ void main()
     for (int k = 0; k < 4; k++) add_sample(base + ivec2(k & 1, k >> 1), s[k], kappa[k], bg, sum);
 #endif
     sum *= 0.25;
+    o_color = u_premultiplied ? sum : straighten(sum);
+#endif
 #else
     uvec2 sf = texelFetch(u_surface, base, 0).xy;
 #if PS_F_MU || PS_F_CONCAVE
@@ -372,9 +406,8 @@ void main()
 #else
     float kappa = 0.0;
 #endif
+    vec4 sum = vec4(0.0);
     add_sample(base, sf, kappa, bg, sum);
+    o_color = u_premultiplied ? sum : straighten(sum);
 #endif
-    // straight alpha as resolve.frag.glsl makes it: transparent black where nothing covers
-    vec4 straight = sum.a > 0.0 ? vec4(clamp(sum.rgb / sum.a, 0.0, 1.0), sum.a) : vec4(0.0);
-    o_color = u_premultiplied ? sum : straight;
 }

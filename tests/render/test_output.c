@@ -206,38 +206,44 @@ static uint8_t *render_json(fixture *f, const char *json, int aa)
  * two layers' transition chi; extra arguments are ignored by snprintf) at W x H and
  * antialias aa and at aa W x aa H and antialias 1, and checks each pixel of the first
  * against the box filter of its aa x aa pixels in the second: within one step. */
-static void expect_box_filter(fixture *f, const char *fmt, int aa, double scale, double chi, const char *what)
+static void expect_box_filter_sized(fixture *f, const char *fmt, int w, int h, int aa, double scale, double chi,
+                                    int min_edge, const char *what)
 {
     char json[1536];
-    snprintf(json, sizeof json, fmt, W, H, 1, scale, chi, chi);
+    snprintf(json, sizeof json, fmt, w, h, 1, scale, chi, chi);
     uint8_t *small = render_json(f, json, aa);
-    snprintf(json, sizeof json, fmt, W * aa, H * aa, 1, scale * aa, chi * aa, chi * aa);
+    snprintf(json, sizeof json, fmt, w * aa, h * aa, 1, scale * aa, chi * aa, chi * aa);
     uint8_t *big = render_json(f, json, 0);
     int worst = 0, wx = 0, wy = 0, edge = 0;
-    for (int y = 0; y < H; y++)
-        for (int x = 0; x < W; x++) {
+    for (int y = 0; y < h; y++)
+        for (int x = 0; x < w; x++) {
             int mixed = 0;
             for (int k = 0; k < 4; k++) {
                 int sum = 0;
                 for (int j = 0; j < aa; j++)
                     for (int i = 0; i < aa; i++) {
-                        const uint8_t *q = big + 4 * ((size_t)(y * aa + j) * (size_t)(W * aa) + (size_t)(x * aa + i));
+                        const uint8_t *q = big + 4 * ((size_t)(y * aa + j) * (size_t)(w * aa) + (size_t)(x * aa + i));
                         sum += q[k];
                         if (k == 0 && (q[0] != big[0] || q[1] != big[1] || q[2] != big[2])) mixed++;
                     }
-                int d = abs(at(small, x, y)[k] - (int)lround(sum / (double)(aa * aa)));
+                int d = abs(small[4 * ((size_t)y * (size_t)w + (size_t)x) + (size_t)k] - (int)lround(sum / (double)(aa * aa)));
                 if (d > worst) worst = d, wx = x, wy = y;
             }
             if (mixed > 0 && mixed < aa * aa) edge++; /* some samples on the mesh, some off */
         }
     print_message("%s, antialias %d against the box filter of %dx%d: worst %d at (%d,%d), %d silhouette pixels\n", what,
-                  aa, W * aa, H * aa, worst, wx, wy, edge);
-    assert_true(edge > 50); /* the silhouette was exercised */
+                  aa, w * aa, h * aa, worst, wx, wy, edge);
+    assert_true(edge >= min_edge); /* the silhouette was exercised */
     if (worst > 1)
         fail_msg("%s, antialias %d: pixel (%d,%d) is %d steps off the box filter of its samples", what, aa, wx, wy,
                  worst);
     free(small);
     free(big);
+}
+
+static void expect_box_filter(fixture *f, const char *fmt, int aa, double scale, double chi, const char *what)
+{
+    expect_box_filter_sized(f, fmt, W, H, aa, scale, chi, 50, what);
 }
 
 /* A frame of W x H at antialias a shades the sample grid of a frame of aW x aH at
@@ -278,6 +284,16 @@ static void test_supersampled_is_box_filter(void **state)
     expect_box_filter(f, curved, 4, 2, 3, "curvature, taps shared");
     expect_box_filter(f, curved, 4, 3, 3, "curvature, taps apart");
     expect_box_filter(f, curved, 3, 2, 3, "curvature, an odd factor");
+    /* At antialias 1 the shading pass writes four planes of 2x2 blocks that the readback
+     * interleaves: a large frame of odd width and height (99x81) with the mesh past its
+     * borders, against a frame of a third of its size at the odd factor 3, whose samples
+     * are shaded one an invocation and resolved: the last column and row are checked. */
+    const char *zoomed =
+        "{\"mesh\": \"builtin:blob\", \"width\": %d, \"height\": %d, \"antialias\": %d, \"background\": \"#203040\","
+        " \"camera\": {\"zoom\": 1.8}, \"curvature\": {\"scale\": %g}, \"lights\": [{\"direction\": [-0.6, 0.7, 0.4]}],"
+        " \"layers\": [{\"extent\": 100, \"falloff\": 90, \"cutoff\": 120, \"enhancement\": 40, \"transition\": %g,"
+        "   \"ramp\": [{\"at\": 0, \"color\": \"#f0e0c0\"}, {\"at\": 1, \"color\": \"#101010\"}]}]}";
+    expect_box_filter_sized(f, zoomed, 33, 27, 3, 1, 3, 0, "odd sizes, the mesh past the borders");
 }
 
 /* The same style renders the same bytes whatever the context drew before: a frame of the
