@@ -3,8 +3,9 @@
  *
  * Pixels are always 8-bit RGBA, straight (not premultiplied) alpha, top row first.
  *
- * Does: encode to a file or memory (PNG, JPEG, TIFF, EXR, chosen by name or extension),
- * decode image files. Does NOT: render, or know about HTTP.
+ * Does: encode to a file or memory (PNG, JPEG, TIFF, EXR, chosen by name or extension;
+ * a large PNG compressed on several threads at once: image_encode_desc.threads), decode
+ * image files. Does NOT: render, or know about HTTP.
  */
 #ifndef PS_IMAGE_H
 #define PS_IMAGE_H
@@ -32,6 +33,11 @@ typedef struct image_encode_desc {
     int png_filter;        /* 0: default (Up filter, with RLE at level 1); 1: adaptive (smaller,
                               slower); 2: none */
     int jpeg_quality;      /* 1..100, 0 means 90 */
+    int threads;           /* PNG: the most threads compressing one image at once, each a
+                              strip of rows; 0 means one per CPU this process may run on
+                              (at most 8), 1 means libpng's single stream. A strip is at
+                              least 128k pixels, so a 256x256 image is always one; the
+                              adaptive filters (png_filter 1) always go through libpng */
 } image_encode_desc;
 
 /* Parses "png", "jpeg"/"jpg", "tiff"/"tif", "exr"; false when unknown. */

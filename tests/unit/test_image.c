@@ -1,5 +1,5 @@
-/* test_image.c — the image module: PNG round trips at every compression setting, the
- * other formats decodable, and the animated PNG's structure (acTL, fcTL/fdAT sequence,
+/* test_image.c — the image module: PNG round trips at every compression setting, in
+ * strips compressed on several threads too, the other formats decodable, and the animated PNG's structure (acTL, fcTL/fdAT sequence,
  * CRCs) with every frame recoverable bit for bit. */
 #include "testutil.h"
 
@@ -46,6 +46,105 @@ static void test_png_round_trip(void **state)
         free(dec);
     }
     assert_true(sizes[1] > sizes[2]); /* "store" is larger than level 9 */
+    free(px);
+}
+
+/* Walks a PNG's chunks (each CRC checked), inflates the IDATs' zlib stream (its Adler-32
+ * checked by zlib) and returns how many IDAT chunks there were; the inflated length must
+ * be the filtered rows' exactly. */
+static int check_png_stream(const uint8_t *png, size_t len, int w, int h)
+{
+    assert_true(len > 8 && !memcmp(png, "\x89PNG\r\n\x1a\n", 8));
+    size_t p = 8, zn = 0;
+    uint8_t *z = NULL;
+    int idat = 0, iend = 0;
+    while (p + 12 <= len) {
+        uint32_t n = (uint32_t)png[p] << 24 | (uint32_t)png[p + 1] << 16 | (uint32_t)png[p + 2] << 8 | png[p + 3];
+        assert_true(p + 12 + n <= len);
+        const uint8_t *type = png + p + 4, *c = png + p + 8 + n;
+        assert_int_equal((uint32_t)c[0] << 24 | (uint32_t)c[1] << 16 | (uint32_t)c[2] << 8 | c[3],
+                         (uint32_t)crc32(0, type, n + 4));
+        if (!memcmp(type, "IDAT", 4)) {
+            z = realloc(z, zn + n);
+            memcpy(z + zn, type + 4, n);
+            zn += n, idat++;
+        }
+        if (!memcmp(type, "IEND", 4)) iend = 1;
+        p += 12 + n;
+    }
+    assert_int_equal(p, len);
+    assert_true(iend);
+    const size_t raw = ((size_t)w * 4 + 1) * (size_t)h;
+    uLongf got = (uLongf)raw + 16;
+    uint8_t *rows = malloc(got);
+    assert_int_equal(uncompress(rows, &got, z, (uLong)zn), Z_OK);
+    assert_int_equal(got, raw);
+    free(rows);
+    free(z);
+    return idat;
+}
+
+/* A large image is compressed in strips on several threads (image_encode_desc.threads),
+ * joined into one zlib stream: at every setting, for 2, 3 and 8 strips, a valid PNG (its
+ * CRCs, Adler-32 and length) that decodes to the pixels, not libpng's bytes (so the
+ * strips were taken), and about libpng's size. An image under the strip size stays one
+ * stream whatever the threads. */
+static void test_png_strips(void **state)
+{
+    (void)state;
+    const int w = 1103, h = 957; /* 1,055,571 pixels: up to 8 strips of at least 128k pixels */
+    uint8_t *px = pattern(w, h, 3);
+    /* a render's flat background over a third of the rows, which RLE and Up meet */
+    for (int y = 0; y < h / 3; y++) memset(px + (size_t)y * w * 4, 0x20, (size_t)w * 4);
+    const image_encode_desc settings[] = {{.png_level = 0}, {.png_level = -1}, {.png_level = 6}, {.png_filter = 2}};
+    for (size_t i = 0; i < sizeof settings / sizeof *settings; i++) {
+        uint8_t *ref = NULL;
+        size_t ref_len = 0;
+        ps_error err = {0};
+        image_encode_desc one = settings[i];
+        one.threads = 1;
+        assert_int_equal(image_encode(px, w, h, &one, &ref, &ref_len, &err), PS_OK);
+        const int threads[] = {2, 3, 8};
+        for (int t = 0; t < 3; t++) {
+            image_encode_desc d = settings[i];
+            d.threads = threads[t];
+            uint8_t *enc = NULL, *dec = NULL;
+            size_t len = 0;
+            int dw, dh;
+            assert_int_equal(image_encode(px, w, h, &d, &enc, &len, &err), PS_OK);
+            assert_int_equal(check_png_stream(enc, len, w, h), 1);
+            assert_int_equal(image_decode(enc, len, &dec, &dw, &dh, &err), PS_OK);
+            assert_int_equal(dw, w);
+            assert_int_equal(dh, h);
+            assert_memory_equal(dec, px, (size_t)w * h * 4);
+            assert_true(len != ref_len || memcmp(enc, ref, len) != 0);
+            print_message("setting %zu, %d strips: %zu bytes, libpng %zu\n", i, threads[t], len, ref_len);
+            assert_true(len < ref_len + ref_len / 50 + 64); /* within 2% of one stream */
+            free(enc);
+            free(dec);
+        }
+        free(ref);
+    }
+    /* 256x256: one stream (libpng's bytes) even when asked for 8; 512x512 in 2 at most */
+    uint8_t *small = pattern(256, 256, 5), *a = NULL, *b = NULL;
+    size_t an = 0, bn = 0;
+    ps_error err = {0};
+    assert_int_equal(image_encode(small, 256, 256, &(image_encode_desc){.threads = 1}, &a, &an, &err), PS_OK);
+    assert_int_equal(image_encode(small, 256, 256, &(image_encode_desc){.threads = 8}, &b, &bn, &err), PS_OK);
+    assert_int_equal(an, bn);
+    assert_memory_equal(a, b, an);
+    check_png_stream(a, an, 256, 256);
+    free(a);
+    free(b);
+    free(small);
+    small = pattern(512, 512, 6);
+    assert_int_equal(image_encode(small, 512, 512, &(image_encode_desc){.threads = 2}, &a, &an, &err), PS_OK);
+    assert_int_equal(image_encode(small, 512, 512, &(image_encode_desc){.threads = 8}, &b, &bn, &err), PS_OK);
+    assert_int_equal(an, bn);
+    assert_memory_equal(a, b, an);
+    free(a);
+    free(b);
+    free(small);
     free(px);
 }
 
@@ -190,6 +289,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_png_round_trip),
+        cmocka_unit_test(test_png_strips),
         cmocka_unit_test(test_read_file_keeps_straight_alpha),
         cmocka_unit_test(test_other_formats),
         cmocka_unit_test(test_apng_structure),
