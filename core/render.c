@@ -94,7 +94,7 @@ typedef struct shade_key {
 typedef struct shade_prog {
     shade_key key;
     GLuint prog;
-    GLint nlayers, background, ortho, up, x, tangent, surface, unproject, ortho_surface, stride, spp, ramps;
+    GLint nlayers, background, ortho, up, x, tangent, surface, unproject, ortho_surface, stride, spp, extent, ramps;
     GLint uv, inv_view, depth, height, mask[STYLE_MAX_MASKS], iso, iso_count, iso_color, iso_width, premultiplied;
     unsigned long long last_used;
 } shade_prog;
@@ -283,6 +283,7 @@ static ps_code shade_build(GladGLContext *gl, const shade_key *key, shade_prog *
     SLOC(ortho_surface, "u_ortho_surface");
     SLOC(stride, "u_stride");
     SLOC(spp, "u_samples_per_pixel");
+    SLOC(extent, "u_extent");
     SLOC(ramps, "u_ramps");
     SLOC(uv, "u_uv");
     SLOC(inv_view, "u_inv_view");
@@ -443,7 +444,10 @@ static ps_code ensure_target(render_ctx *r, int w, int h, int ow, int oh, ps_err
     target *t = &r->t;
     if (w <= t->w && h <= t->h && ow <= t->ow && oh <= t->oh) return PS_OK;
     int nw = w > t->w ? w : t->w, nh = h > t->h ? h : t->h;
-    nw += nw & 1, nh += nh & 1; /* even: a 2x2 block of samples never reads past the plane */
+    /* a multiple of 4: a 2x2 block of samples, and the helper invocations of a 2x2 quad of
+     * blocks at an odd edge, never read past the planes (the geometry pass clears them
+     * to the frame's size rounded so) */
+    nw = (nw + 3) & ~3, nh = (nh + 3) & ~3;
     int now_ = ow > t->ow ? ow : t->ow, noh = oh > t->oh ? oh : t->oh;
     free_target(gl, t);
     t->w = nw, t->h = nh, t->ow = now_, t->oh = noh;
@@ -1025,6 +1029,18 @@ static shade_prog *shade_choose(render_ctx *r, const shade_key *key, int *deferr
  * time. The pixel it may leave is cleared by the next frame. Needs the targets, which the
  * frame that queued sp made (the split planes made again here if a larger frame since
  * made new targets). */
+/* Clears within the w x h corner of the targets, scissored: the targets grow to the
+ * largest frame seen, and an unscissored clear clears all of them (after one 1600x1200
+ * frame, the geometry pass of a 256² frame at antialias 2 took 15 ms instead of 2.5).
+ * The scissor is on only for the clear: llvmpipe tests it in every block of a draw that
+ * crosses the box, so the full-screen passes under it ran 1.1x slower; the viewport
+ * bounds the draws already. */
+static void clear_region(GladGLContext *gl, int w, int h)
+{
+    gl->Enable(GL_SCISSOR_TEST);
+    gl->Scissor(0, 0, w, h);
+}
+
 static void shade_prime(render_ctx *r, const shade_prog *sp)
 {
     GladGLContext *gl = r->gl;
@@ -1193,7 +1209,9 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         const float *clear = resolve > 1 ? premul : straight;
         gl->BindFramebuffer(GL_FRAMEBUFFER, resolve > 1 ? r->t.fbo_c : r->t.fbo_direct);
         gl->ClearColor(clear[0], clear[1], clear[2], clear[3]);
+        clear_region(gl, w, h);
         gl->Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+        gl->Disable(GL_SCISSOR_TEST);
         gl->UseProgram(r->prog_flat);
         gl->UniformMatrix4fv(r->loc.f_view, 1, GL_FALSE, cam.view);
         gl->UniformMatrix4fv(r->loc.f_proj, 1, GL_FALSE, cam.proj);
@@ -1239,10 +1257,16 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
          * undefined; a buffer set to GL_NONE ignores its clear */
         const GLfloat zero_f[4] = {0, 0, 0, 0}, one = 1;
         const GLuint zero_u[4] = {0, 0, 0, 0};
+        /* past the frame's samples to a multiple of 4 each way, which the shading pass's
+         * invocations at an odd edge and their helpers (for fwidth) read as samples off
+         * the mesh; further out the planes may hold a larger frame's samples, which
+         * nothing reads (the curvature's taps stop at u_extent) */
+        clear_region(gl, (w + 3) & ~3, (h + 3) & ~3);
         gl->ClearBufferuiv(GL_COLOR, 0, zero_u);
         gl->ClearBufferfv(GL_COLOR, 1, zero_f);
         gl->ClearBufferfv(GL_COLOR, 2, zero_f);
         gl->ClearBufferfv(GL_DEPTH, 0, &one);
+        gl->Disable(GL_SCISSOR_TEST);
         const int gi = ((features & SF_ANISO) ? GEOM_TANGENT : 0) | ((features & SF_MASK) ? GEOM_UV : 0);
         gl->UseProgram(r->prog_geom[gi]);
         gl->UniformMatrix4fv(r->loc.g_view[gi], 1, GL_FALSE, cam.view);
@@ -1288,7 +1312,9 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         gl->BindBufferBase(GL_UNIFORM_BUFFER, 0, r->ubo_layers);
         const float *clear = resolve > 1 ? premul : straight;
         gl->ClearColor(clear[0], clear[1], clear[2], clear[3]);
+        clear_region(gl, sw, sh);
         gl->Clear(GL_COLOR_BUFFER_BIT);
+        gl->Disable(GL_SCISSOR_TEST);
         gl->UseProgram(sp->prog);
         gl->Uniform1i(sp->premultiplied, resolve > 1);
         gl->Uniform1i(sp->nlayers, nl);
@@ -1306,6 +1332,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         gl->Uniform1i(sp->ortho_surface, cd.orthographic);
         gl->Uniform1i(sp->stride, stride);
         gl->Uniform1f(sp->spp, (float)aa);
+        gl->Uniform2i(sp->extent, w, h);
         bind_tex(gl, 4, GL_TEXTURE_2D_ARRAY, r->tex_ramps, sp->ramps);
         bind_tex(gl, 9, GL_TEXTURE_2D, r->t.tex_uv, sp->uv);
         bind_masks(r, sp, opts);

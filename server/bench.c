@@ -195,7 +195,7 @@ static void usage(FILE *f)
             "usage: primshade bench STYLE.json [--runs N] [--backend auto|egl|osmesa] [--mesh-dir DIR]\n"
             "                       [--mesh REF] [--subdivide N] [--width W --height H]\n"
             "                       [--antialias A] [--layers N] [--no-floor] [--no-png-compare] [--quick]\n"
-            "                       [--tsv]\n"
+            "                       [--grown WxH] [--tsv]\n"
             "Renders STYLE.json RUNS times (default 20, after %d warm-up frames) on one warm context\n"
             "and prints the median and spread of every stage, the same for the floor (a flat\n"
             "one-colour shader on the same mesh and size), the full/floor ratio, and PNG size\n"
@@ -203,7 +203,9 @@ static void usage(FILE *f)
             "builds a built-in mesh at subdivision N (about 4^N times the triangles); --layers N\n"
             "repeats the style's layers cyclically to N (1..16). --tsv prints tab-separated\n"
             "lines (key, median, p10, p90, min, max, n) for the scripts in bench/. --quick resolves\n"
-            "the mesh once, skips the sandboxed import and the PNG comparison (for the scaling runs).\n",
+            "the mesh once, skips the sandboxed import and the PNG comparison (for the scaling runs).\n"
+            "--grown WxH draws one frame of W x H first, so that the render targets are that large\n"
+            "(as a daemon's context is after a larger request) for the frames measured.\n",
             BENCH_WARMUP);
 }
 
@@ -270,12 +272,14 @@ int cli_bench(int argc, char **argv)
     const char *in = NULL, *mesh_dir = NULL, *mesh_over = NULL;
     gl_backend_desc bd = {0};
     int runs = 20, width = 0, height = 0, aa = 0, layers = 0, subdiv = -1, do_floor = 1, do_png = 1, quick = 0;
+    int grown_w = 0, grown_h = 0;
     out o = {0};
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         int takes = !strcmp(a, "--runs") || !strcmp(a, "--backend") || !strcmp(a, "--mesh-dir") ||
                     !strcmp(a, "--mesh") || !strcmp(a, "--subdivide") || !strcmp(a, "--width") ||
-                    !strcmp(a, "--height") || !strcmp(a, "--antialias") || !strcmp(a, "--layers");
+                    !strcmp(a, "--height") || !strcmp(a, "--antialias") || !strcmp(a, "--layers") ||
+                    !strcmp(a, "--grown");
         if (takes && i + 1 >= argc) {
             fprintf(stderr, "primshade bench: %s needs a value\n", a);
             return 2;
@@ -304,6 +308,14 @@ int cli_bench(int argc, char **argv)
             if (!parse_int(a, argv[++i], 1, 8, &aa)) return 2;
         } else if (!strcmp(a, "--layers")) {
             if (!parse_int(a, argv[++i], 1, STYLE_MAX_LAYERS, &layers)) return 2;
+        } else if (!strcmp(a, "--grown")) {
+            char x;
+            if (sscanf(argv[++i], "%d%c%d", &grown_w, &x, &grown_h) != 3 || x != 'x' || grown_w < 1 ||
+                grown_h < 1 || grown_w > STYLE_MAX_DIM || grown_h > STYLE_MAX_DIM) {
+                fprintf(stderr, "primshade bench: --grown: expected WxH (1..%d each), got \"%s\"\n", STYLE_MAX_DIM,
+                        argv[i]);
+                return 2;
+            }
         } else if (!strcmp(a, "--no-floor")) {
             do_floor = 0;
         } else if (!strcmp(a, "--no-png-compare")) {
@@ -489,6 +501,22 @@ int cli_bench(int argc, char **argv)
     }
     double tf1 = now_ms();
     free(px0);
+    if (grown_w) { /* the targets grow to this frame's size and stay so */
+        style *big = malloc(sizeof *big); /* large: not on the stack */
+        ps_code grc = big ? PS_OK : ps_error_set(&err, PS_ERR_NOMEM, NULL, "out of memory");
+        if (big) {
+            *big = *s;
+            big->width = grown_w, big->height = grown_h;
+            grc = render_frame(r, big, mesh_, key, NULL, &px0, NULL, &err);
+            free(big);
+            free(px0);
+        }
+        if (grc != PS_OK) {
+            meshcache_release(mc, mesh_);
+            rc = fail("render (--grown)", &err);
+            goto done;
+        }
+    }
 
     for (int i = 0; i < BENCH_WARMUP; i++) {
         if (measure_once(r, s, mesh_, key, 0, NULL, &px_full, NULL, &err) != PS_OK ||

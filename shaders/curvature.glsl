@@ -15,6 +15,8 @@
 // the taps along it, fetched and decoded once, with the same sums as curvature_at's.
 uniform int u_stride;               // samples (curvature.scale * antialias, at least 1)
 uniform float u_samples_per_pixel;  // antialias factor
+uniform ivec2 u_extent;             // the frame's samples: no tap past them (the planes are
+                                    // larger after a larger frame, and hold its samples there)
 
 struct CurvTap { vec3 p; vec2 n; bool on; };
 
@@ -43,7 +45,7 @@ bool curv_same_surface(CurvTap c, CurvTap n)
 // the one-sided slope by itself across a discontinuity.
 float curv_deriv(ivec2 c, ivec2 dir, int comp, CurvTap tc)
 {
-    ivec2 sz = textureSize(u_surface, 0);
+    ivec2 sz = u_extent;
     int taps = min(u_stride, 8);
     float step_ = float(u_stride) / float(taps);
     float num = 0.0, den = 0.0;
@@ -84,7 +86,7 @@ float curvature_at(ivec2 c, uvec2 s)
 // curv_deriv does (k increasing), adding 0 where curv_deriv skips a tap.
 vec2 curv_deriv_pair(ivec2 a, ivec2 dir, int comp, CurvTap ta, CurvTap tb)
 {
-    ivec2 sz = textureSize(u_surface, 0);
+    ivec2 sz = u_extent;
     int taps = min(u_stride, 8);
     float na = 0.0, da = 0.0, nb = 0.0, db = 0.0;
     for (int o = -taps; o <= taps + 1; o++) {

@@ -297,8 +297,12 @@ static void test_supersampled_is_box_filter(void **state)
 }
 
 /* The same style renders the same bytes whatever the context drew before: a frame of the
- * knot in between (covering other samples, with tangents, curvature and isolines) must
- * leave nothing behind that the next frame reads. Each style at antialias 1 and 2. */
+ * knot in between (covering other samples, with tangents, curvature and isolines; or
+ * larger and filled by the mesh, so that the targets grow and keep its samples past the
+ * next frame's, which clears only its own) must leave nothing behind that the next frame
+ * reads. Each style at antialias 1 and 2; the last one at an odd size with the mesh cut
+ * by the borders, a wide curvature and isolines, so that the curvature's taps and the
+ * helper invocations at the edges would meet the larger frame's samples. */
 static void test_frames_independent(void **state)
 {
     fixture *f = *state;
@@ -314,26 +318,48 @@ static void test_frames_independent(void **state)
         " \"layers\": [{\"extent\": 180, \"color\": \"#303030\"},"
         " {\"extent\": 0, \"falloff\": 150, \"cutoff\": 170, \"specularity\": 0.5,"
         "  \"ramp\": [{\"at\": 0, \"color\": \"#ffffff\"}, {\"at\": 1, \"color\": \"#000000\"}]}]}",
+        /* cut by the borders, at an odd size */
+        "{\"width\": 79, \"height\": 61, \"antialias\": %d, \"camera\": {\"zoom\": 2.2}, \"curvature\": {\"scale\": 4},"
+        " \"isolines\": {\"layer\": 0, \"count\": 7, \"color\": \"#ff0000\"},"
+        " \"layers\": [{\"extent\": 0, \"falloff\": 120, \"cutoff\": 150, \"enhancement\": 40, \"transition\": 30,"
+        "  \"ramp\": [{\"at\": 0, \"color\": \"#ffe0c0\"}, {\"at\": 1, \"color\": \"#000000\"}]}]}",
     };
-    const char *between = "{\"width\": 120, \"height\": 100, \"antialias\": %d, \"curvature\": {\"scale\": 3},"
-                          " \"isolines\": {\"layer\": 0, \"count\": 9},"
-                          " \"layers\": [{\"extent\": 10, \"falloff\": 60, \"cutoff\": 90, \"anisotropy\": 0.7,"
-                          "  \"tangents\": \"meridian\", \"enhancement\": -30, \"color\": \"#40ff80\"}]}";
-    for (size_t i = 0; i < sizeof styles / sizeof styles[0]; i++)
+    static const char *const between[] = {
+        "{\"width\": 120, \"height\": 100, \"antialias\": %d, \"curvature\": {\"scale\": 3},"
+        " \"isolines\": {\"layer\": 0, \"count\": 9},"
+        " \"layers\": [{\"extent\": 10, \"falloff\": 60, \"cutoff\": 90, \"anisotropy\": 0.7,"
+        "  \"tangents\": \"meridian\", \"enhancement\": -30, \"color\": \"#40ff80\"}]}",
+        "{\"width\": 230, \"height\": 190, \"antialias\": %d, \"camera\": {\"zoom\": 4}, \"curvature\": {\"scale\": 3},"
+        " \"layers\": [{\"extent\": 90, \"enhancement\": 30, \"color\": \"#ff8040\"}]}",
+    };
+    enum { NS = sizeof styles / sizeof styles[0] };
+    /* the references first, smallest frame first, so that each is drawn where no larger
+     * frame has been: the cut blob at antialias 1 and 2, then the others */
+    uint8_t *first[NS][2];
+    const size_t order[NS] = {2, 0, 1};
+    for (size_t o = 0; o < NS; o++)
         for (int aa = 1; aa <= 2; aa++) {
-            char a[1024], b[1024];
-            snprintf(a, sizeof a, styles[i], aa);
-            snprintf(b, sizeof b, between, aa);
-            uint8_t *first = render_doc(f, a, "blob");
-            uint8_t *other = render_doc(f, b, "knot");
-            uint8_t *again = render_doc(f, a, "blob");
-            int differ = 0;
-            for (size_t k = 0; k < (size_t)80 * 80 * 4; k++) differ += first[k] != again[k];
-            if (differ) fail_msg("style %zu at antialias %d: %d bytes differ after a frame of the knot", i, aa, differ);
-            free(first);
-            free(other);
-            free(again);
+            char a[1024];
+            snprintf(a, sizeof a, styles[order[o]], aa);
+            first[order[o]][aa - 1] = render_doc(f, a, "blob");
         }
+    for (size_t i = 0; i < NS; i++)
+        for (size_t j = 0; j < sizeof between / sizeof between[0]; j++)
+            for (int aa = 1; aa <= 2; aa++) {
+                char a[1024], b[1024];
+                snprintf(a, sizeof a, styles[i], aa);
+                snprintf(b, sizeof b, between[j], aa);
+                uint8_t *other = render_doc(f, b, "knot");
+                uint8_t *again = render_doc(f, a, "blob");
+                const size_t n = i == 2 ? (size_t)79 * 61 * 4 : (size_t)80 * 80 * 4;
+                int differ = 0;
+                for (size_t k = 0; k < n; k++) differ += first[i][aa - 1][k] != again[k];
+                if (differ)
+                    fail_msg("style %zu at antialias %d: %d bytes differ after frame %zu of the knot", i, aa, differ, j);
+                free(other);
+                free(again);
+            }
+    for (size_t i = 0; i < NS; i++) free(first[i][0]), free(first[i][1]);
 }
 
 int main(void)
