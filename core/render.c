@@ -88,6 +88,9 @@ typedef struct shade_key {
     int curv_apart; /* quad, the curvature read and its stride above 8: its taps are not
                      * shared between the block's samples (PS_CURV_SHARED 0) */
     int split; /* quad at antialias 1: each sample of a block to its own output (PS_SPLIT) */
+    /* nl >= 0: where each layer's angle comes from (shade_layer's src): -1 its own, i its
+     * own and kept, j < i layer j's, -2 none needed (its extent covers every angle) */
+    signed char src[STYLE_MAX_LAYERS];
 } shade_key;
 
 /* One shading program and its uniform locations. */
@@ -245,7 +248,7 @@ static bool shade_key_equal(const shade_key *a, const shade_key *b)
         a->split != b->split)
         return false;
     for (int i = 0; i < a->nl; i++)
-        if (a->layer[i] != b->layer[i]) return false;
+        if (a->layer[i] != b->layer[i] || a->src[i] != b->src[i]) return false;
     return true;
 }
 
@@ -261,7 +264,8 @@ static ps_code shade_build(GladGLContext *gl, const shade_key *key, shade_prog *
     if (key->nl >= 0) {
         n += snprintf(defs + n, sizeof defs - (size_t)n, "#define PS_UNROLLED %d\n#define PS_LAYERS", key->nl);
         for (int i = 0; i < key->nl; i++)
-            n += snprintf(defs + n, sizeof defs - (size_t)n, " shade_layer(%d, %u, S, acc, iso_u);", i, key->layer[i]);
+            n += snprintf(defs + n, sizeof defs - (size_t)n, " shade_layer(%d, %u, %d, S, acc, iso_u);", i,
+                          key->layer[i], key->src[i]);
         n += snprintf(defs + n, sizeof defs - (size_t)n, "\n");
     }
     memset(sp, 0, sizeof *sp);
@@ -876,6 +880,23 @@ static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *
             int read = 1;
             memcpy(b + 61, &read, sizeof read); /* cmap.y */
         }
+        /* The angle between d and l (shade_layer's src): not needed where the extent
+         * covers every angle (tau >= pi whatever the curvature, so u = 0 everywhere), and
+         * computed once for the layers of the same specularity and light, neither mapped
+         * nor anisotropic (the same d and l): the glossy preset's six layers need three. */
+        signed char src = -1;
+        if (!(f & (SF_MAPS | SF_ANISO)) && *iso != n) {
+            if (b[1] - fabsf(b[5]) >= (float)(180 * DEG2RAD)) src = -2; /* pi, as extent 180 packs */
+            for (int m = 0; m < n && src == -1; m++) {
+                const float *bm = block + LAYER_FLOATS * m;
+                if ((key->layer[m] & (SF_MAPS | SF_ANISO)) || (key->src[m] != -1 && key->src[m] != m) ||
+                    bm[0] != b[0] || memcmp(bm + 8, b + 8, 4 * sizeof *b) != 0)
+                    continue;
+                key->src[m] = (signed char)m;
+                src = (signed char)m;
+            }
+        }
+        key->src[n] = src;
         key->layer[n] = f | (*iso == n ? SF_ISO : 0);
         all |= f;
         n++;

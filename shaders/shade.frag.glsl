@@ -198,8 +198,17 @@ void profile(float f, float c, out float beta, out float gamma, out bool step_)
 // The sample's values that every layer reads.
 struct Sample { vec3 pos; vec3 n; vec3 v; vec4 tm; vec2 uv; float kappa; vec3 t_meridian; };
 
-// Layer i (packed index) evaluated at the sample and composited over acc.
-void shade_layer(int i, int F, Sample S, inout vec4 acc, inout float iso_u)
+// The angle between a layer's shading direction d and its light, kept by the layer that
+// computes it for the later layers of the same direction and light (src below).
+float ps_theta[8];
+
+// Layer i (packed index) evaluated at the sample and composited over acc. src, a constant
+// at every call (core/render.c, shade_key.src): -1 the layer computes its angle, i it
+// also keeps it for later layers, j < i it takes layer j's (the same specularity and
+// light, neither mapped nor anisotropic: the same d and l, so the same bits), -2 its
+// extent covers every angle (tau >= pi whatever the curvature: u = 0 at every sample,
+// which the general path computes too).
+void shade_layer(int i, int F, int src, Sample S, inout vec4 acc, inout float iso_u)
 {
     Layer L = u_layers[i];
     vec3 pos = S.pos, n = S.n, v = S.v;
@@ -217,28 +226,36 @@ void shade_layer(int i, int F, Sample S, inout vec4 acc, inout float iso_u)
         opacity = clamp(param(L, 7, opacity, pos, S.uv), 0.0, 1.0);
     }
     vec3 l = HAS(F_POINT) && L.light.w > 0.5 ? normalize(L.light.xyz - pos) : normalize(L.light.xyz);
-    vec3 vv = v;
-    if (HAS(F_ANISO)) {
-        vec3 h = l + v;
-        if (lambda != 0.0 && alpha > 0.0 && dot(h, h) > 1e-12) {
-            h = normalize(h);
-            vec3 t = (L.flags.z == 0 && S.tm.w > 0.5) ? S.tm.xyz : S.t_meridian;
-            vec3 b = normalize(cross(n, t));
-            float eta = (dot(l, v) + 1.0) * 0.5;
-            float s = lambda >= 0.0 ? eta / (1.0 - lambda) + (1.0 - eta)
-                                    : 1.0 / (eta / (1.0 + lambda) + (1.0 - eta));
-            vec3 ht = normalize(s * dot(h, t) * t + (1.0 / s) * dot(h, b) * b + dot(h, n) * n);
-            vv = reflect(-l, ht);
+    float theta = 0.0, u = 0.0, u_raw = 0.0;
+    if (src >= 0 && src < i) theta = ps_theta[src];
+    if (src == -1 || src == i) {
+        vec3 vv = v;
+        if (HAS(F_ANISO)) {
+            vec3 h = l + v;
+            if (lambda != 0.0 && alpha > 0.0 && dot(h, h) > 1e-12) {
+                h = normalize(h);
+                vec3 t = (L.flags.z == 0 && S.tm.w > 0.5) ? S.tm.xyz : S.t_meridian;
+                vec3 b = normalize(cross(n, t));
+                float eta = (dot(l, v) + 1.0) * 0.5;
+                float s = lambda >= 0.0 ? eta / (1.0 - lambda) + (1.0 - eta)
+                                        : 1.0 / (eta / (1.0 + lambda) + (1.0 - eta));
+                vec3 ht = normalize(s * dot(h, t) * t + (1.0 / s) * dot(h, b) * b + dot(h, n) * n);
+                vv = reflect(-l, ht);
+            }
         }
+        vec3 r = reflect(-vv, n);
+        vec3 d = (1.0 - alpha) * n + alpha * r;
+        d = dot(d, d) > 1e-12 ? normalize(d) : n;
+        theta = acos(clamp(dot(d, l), -1.0, 1.0));
+        if (src == i) ps_theta[i] = theta;
     }
-    vec3 r = reflect(-vv, n);
-    vec3 d = (1.0 - alpha) * n + alpha * r;
-    d = dot(d, d) > 1e-12 ? normalize(d) : n;
-    float tau = tau0;
-    if (HAS(F_MU)) tau += mu != 0.0 ? mu * tanh(S.kappa * chi) : 0.0;
-    float u_raw = acos(clamp(dot(d, l), -1.0, 1.0)) - tau;
-    if (HAS(F_ISO) && i == u_iso) iso_u = u_raw;
-    float u = clamp(u_raw, 0.0, PI);
+    if (src != -2) {
+        float tau = tau0;
+        if (HAS(F_MU)) tau += mu != 0.0 ? mu * tanh(S.kappa * chi) : 0.0;
+        u_raw = theta - tau;
+        if (HAS(F_ISO) && i == u_iso) iso_u = u_raw;
+        u = clamp(u_raw, 0.0, PI);
+    }
     float I = 0.0;
     if (HAS(F_STEP) && (!HAS(F_SMOOTH) || step_)) {
         I = u <= 0.0 ? 1.0 : 0.0;
@@ -309,7 +326,7 @@ void shade_sample(ivec2 c, uvec2 sf, float kappa, inout vec4 acc, inout float is
     // core/render.c: PS_UNROLLED is the number of layers, PS_LAYERS the calls with each one's bits
     PS_LAYERS
 #else
-    for (int i = 0; i < u_nlayers; i++) shade_layer(i, PS_FEATURES, S, acc, iso_u);
+    for (int i = 0; i < u_nlayers; i++) shade_layer(i, PS_FEATURES, -1, S, acc, iso_u);
 #endif
 }
 
