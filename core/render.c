@@ -1039,8 +1039,10 @@ static shade_prog *shade_choose(render_ctx *r, const shade_key *key, int *deferr
         r->npending++;
     }
     *deferred = 1;
-    shade_key loop = {
-        .features = key->features, .nl = -1, .quad = key->quad, .curv_apart = key->curv_apart, .split = key->split};
+    /* at antialias 1 (split) a sample an invocation: the layers' loop inside a loop over
+     * four samples ran 1.4x slower than over one (docs/PERFORMANCE.md) */
+    shade_key loop = {.features = key->features, .nl = -1, .quad = key->split ? 0 : key->quad,
+                      .curv_apart = key->split ? 0 : key->curv_apart};
     return shade_get(r, &loop, err);
 }
 
@@ -1172,9 +1174,10 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
      * --antialias 3) shade each sample into a sample-rate target; the floor draws at the
      * sample rate. */
     const int resolve = floor_only ? aa : aa % 2 == 0 ? aa / 2 : aa;
-    /* antialias 1: the shading pass writes four planes of the pixels at one place of a
-     * 2x2 block each (shade_key.split), interleaved on readback */
-    const int split = !floor_only && aa == 1;
+    /* antialias 1 with the layers unrolled: the shading pass writes four planes of the
+     * pixels at one place of a 2x2 block each (shade_key.split), interleaved on readback;
+     * set once the program is chosen */
+    int split = 0;
     if (ensure_target(r, w, h, ow, oh, err) != PS_OK) return err ? err->code : PS_ERR_GL;
 
     double t0 = now_ms();
@@ -1249,19 +1252,26 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         /* the curvature's half-width in samples (curvature.glsl) */
         int stride = (int)lroundf(s->curvature.scale * (float)aa);
         if (stride < 1) stride = 1;
-        key.quad = aa % 2 == 0 || aa == 1;
-        key.split = aa == 1;
+        /* 2x2 blocks at even factors, and at antialias 1 where the layers are unrolled (a
+         * loop over the layers inside one over four samples ran 1.4x slower than one
+         * sample an invocation: the programs of more than SHADE_UNROLL_MAX layers, the
+         * stand-ins) */
+        key.split = aa == 1 && key.nl >= 0;
+        key.quad = aa % 2 == 0 || key.split;
         key.curv_apart = key.quad && (key.features & (SF_MU | SF_CONCAVE)) && stride > 8;
         /* the unspecialised program reads every plane: every one is written for it */
         unsigned features = opts && opts->unspecialised ? SF_ALL : key.features;
         shade_prog *sp;
         if (opts && opts->unspecialised) {
-            const shade_key all = {.features = SF_ALL, .nl = -1, .quad = 1, .curv_apart = stride > 8, .split = aa == 1};
-            sp = key.quad ? shade_get(r, &all, err) : &r->shade[0];
+            const shade_key all = {.features = SF_ALL, .nl = -1, .quad = 1, .curv_apart = stride > 8};
+            sp = aa % 2 == 0 ? shade_get(r, &all, err) : &r->shade[0];
         } else
             sp = shade_choose(r, &key, &tm.deferred, err);
-        if (!sp || (resolve > 1 && ensure_color_target(r, key.quad, err) != PS_OK) ||
-            (key.split && ensure_split_target(r, err) != PS_OK)) {
+        /* what the program chosen shades: a stand-in's blocks may differ from key's */
+        const int quad = sp ? sp->key.quad : 0;
+        split = sp ? sp->key.split : 0;
+        if (!sp || (resolve > 1 && ensure_color_target(r, quad, err) != PS_OK) ||
+            (split && ensure_split_target(r, err) != PS_OK)) {
             if (g == &tmp) free_gpu_mesh(gl, &tmp);
             return err ? err->code : PS_ERR_GL;
         }
@@ -1301,20 +1311,24 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         /* The shading pass: an invocation per 2x2 block of samples (at antialias 2 the
          * output pixel itself; at 4, a texel of a premultiplied target at half the sample
          * rate that the resolve pass filters again; at 1, four pixels, one to each of the
-         * split planes; per sample only at the benchmark's odd factors), so that a frame
+         * split planes; per sample at the benchmark's odd factors and, at antialias 1,
+         * in the programs that loop over the layers, straight into the output), so that a frame
          * pays a full-screen pass's per-invocation work a quarter as often and needs no
          * resolve pass at antialias 1 and 2. It runs only where the mesh is: its triangle
          * is pushed to depth 1 (glDepthRange(1, 1)) and tested GREATER against a depth
          * that is 1 exactly where no sample of the invocation is on the mesh: the
-         * coverage pass's (coverage.frag.glsl), or at odd factors the geometry's own. llvmpipe tests depth before the fragment shader and
+         * coverage pass's (coverage.frag.glsl), or where an invocation shades one sample
+         * (odd factors, and the loop programs at antialias 1) the geometry's own. llvmpipe tests depth before the fragment shader and
          * skips blocks with nothing left, so the background costs a clear instead of a
          * shader run (a discard in the shader does not skip: docs/PERFORMANCE.md). */
-        const int sw = key.quad ? (w + 1) / 2 : w, sh = key.quad ? (h + 1) / 2 : h;
-        const GLuint fbo_shade = resolve > 1 ? (key.quad ? r->t.fbo_half : r->t.fbo_c)
-                                 : key.split ? r->t.fbo_split : r->t.fbo_cover;
+        const int sw = quad ? (w + 1) / 2 : w, sh = quad ? (h + 1) / 2 : h;
+        const GLuint fbo_shade = resolve > 1 ? (quad ? r->t.fbo_half : r->t.fbo_c)
+                                 : split ? r->t.fbo_split
+                                 : quad  ? r->t.fbo_cover
+                                         : r->t.fbo_direct;
         gl->BindFramebuffer(GL_FRAMEBUFFER, fbo_shade);
         gl->Viewport(0, 0, sw, sh);
-        if (key.quad) {
+        if (quad) {
             gl->ColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
             gl->DepthFunc(GL_ALWAYS);
             gl->UseProgram(r->prog_cover);

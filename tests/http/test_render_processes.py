@@ -148,19 +148,23 @@ class RenderProcesses(unittest.TestCase):
         # style's features, the layers in a loop); the program specialised to each layer
         # is built when the worker is idle (render_prepare), in the render process and in
         # the daemon alike, and the frames after use it: the same pixels, one deferred frame.
-        style = small_style(layers=[
+        # At antialias 2 both shade 2x2 samples an invocation; at antialias 1 the stand-in
+        # shades a pixel an invocation and the specialised program four, into four planes
+        # (core/render.c), so the two paths must agree there too.
+        style = small_style(width=97, height=83, layers=[
             {"extent": 180, "color": "#203040"},
             {"falloff": 40, "cutoff": 110, "enhancement": 20, "color": "#c08040"},
             {"falloff": 0, "cutoff": 0, "extent": 20, "specularity": 1, "color": "#ffffff", "blend": "add"},
         ])
-        for mode in ([], ["--no-render-processes"]):
-            with self.subTest(mode=mode or "render processes"), Daemon("--workers", "1", *mode) as d:
+        for mode, aa in (([], 2), (["--no-render-processes"], 2), ([], 1)):
+            with self.subTest(mode=mode or "render processes", antialias=aa), \
+                    Daemon("--workers", "1", *mode) as d:
                 wait_worker(d, 0, lambda w: w["state"] == "ready")
-                first = d.render(dict(style, time=0))
+                first = d.render(dict(style, time=0, antialias=aa))
                 self.assertEqual(first.status, 200, first.body)
                 self.assertEqual(d.metric("primshade_frames_deferred"), 1)
                 time.sleep(1.5)  # idle: the worker builds the program the frame asked for
-                second = d.render(dict(style, time=1))
+                second = d.render(dict(style, time=1, antialias=aa))
                 self.assertEqual(second.status, 200, second.body)
                 self.assertEqual(d.metric("primshade_frames_deferred"), 1, "the second frame is specialised")
                 self.assertGreaterEqual(d.metric("primshade_render_prepared"), 1, d.log())
