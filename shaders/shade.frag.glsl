@@ -386,18 +386,14 @@ void main()
     vec4 kappa = vec4(0.0);
 #endif
 #if PS_SPLIT
+    // only the programs whose layers are unrolled split (core/render.c). Each sample has
+    // an accumulator of its own, where the average below adds into one: summing these
+    // four for it instead moved some pixels by 1/255 (the adds compiled differently)
     vec4 c0 = vec4(0.0), c1 = c0, c2 = c0, c3 = c0;
-#ifdef PS_UNROLLED
     add_sample(base, s00, kappa.x, bg, c0);
     add_sample(base + ivec2(1, 0), s10, kappa.y, bg, c1);
     add_sample(base + ivec2(0, 1), s01, kappa.z, bg, c2);
     add_sample(base + ivec2(1, 1), s11, kappa.w, bg, c3);
-#else
-    uvec2 s[4] = uvec2[4](s00, s10, s01, s11);
-    vec4 c[4] = vec4[4](c0, c1, c2, c3);
-    for (int k = 0; k < 4; k++) add_sample(base + ivec2(k & 1, k >> 1), s[k], kappa[k], bg, c[k]);
-    c0 = c[0], c1 = c[1], c2 = c[2], c3 = c[3];
-#endif
     o_split[0] = straighten(c0);
     o_split[1] = straighten(c1);
     o_split[2] = straighten(c2);
