@@ -139,6 +139,7 @@ struct render_ctx {
     int defer;  /* render_desc.defer_specialised */
     int warmed; /* render_prepare drew its warm-up frames */
     int prepared; /* render_prepare calls that did work since the last frame */
+    int trimmed;  /* render_trim calls that shrank the targets since the last frame */
     struct {
         shade_key key;
         int failed; /* render_prepare could not build it: not tried again */
@@ -150,6 +151,8 @@ struct render_ctx {
     GLuint tex_mask[STYLE_MAX_MASKS];
     char *mask_key[STYLE_MAX_MASKS];
     target t;
+    size_t target_keep;  /* render_desc.target_keep_bytes */
+    int kept_w, kept_h, kept_ow, kept_oh; /* the targets' size when last within it */
     GLint max_size;
     gpu_mesh *meshes;
     int nmeshes, cap;
@@ -407,6 +410,7 @@ render_ctx *render_create(gl_context *ctx, const render_desc *desc, ps_error *er
     r->gl = gl_backend_gl(ctx);
     r->mesh_budget = desc && desc->mesh_cache_bytes ? desc->mesh_cache_bytes : (size_t)256 << 20;
     r->defer = desc && desc->defer_specialised;
+    r->target_keep = desc && desc->target_keep_bytes ? desc->target_keep_bytes : (size_t)160 << 20;
     gl_backend_enter(ctx);
     bool ok = create_resources(r, err);
     if (!ok) release(r);
@@ -440,21 +444,64 @@ static void free_target(GladGLContext *gl, target *t)
     memset(t, 0, sizeof *t);
 }
 
-/* Sample-rate targets are kept at least as large as the largest frame seen (frames
- * render into the lower-left corner through the viewport); output-rate ones likewise. */
+/* Bytes of targets for w x h samples and ow x oh pixels: every plane a frame of the
+ * model may make there (the tangent and UV planes, antialias 1's four planes, antialias
+ * 4's half-rate target), not the benchmark's sample-rate colour target. */
+static size_t plan_bytes(int w, int h, int ow, int oh)
+{
+    const size_t s = (size_t)w * (size_t)h, q = (size_t)((w + 1) / 2) * (size_t)((h + 1) / 2);
+    const size_t p = (size_t)ow * (size_t)oh, pq = (size_t)((ow + 1) / 2) * (size_t)((oh + 1) / 2);
+    /* surface RG32UI, tangent RGBA16F, UV RG32F, depth 24 (32 bits): 28 a sample; the
+     * coverage depth and the half-rate RGBA16F at a quarter of them; the output and the
+     * four split planes, RGBA8 */
+    return s * 28 + q * (4 + 8) + p * 4 + pq * 16;
+}
+
+size_t render_target_bytes(const render_ctx *r)
+{
+    const target *t = &r->t;
+    if (!t->fbo_g) return 0;
+    const size_t s = (size_t)t->w * (size_t)t->h, q = (size_t)((t->w + 1) / 2) * (size_t)((t->h + 1) / 2);
+    const size_t pq = (size_t)((t->ow + 1) / 2) * (size_t)((t->oh + 1) / 2);
+    return s * 28 + q * 4 + (size_t)t->ow * (size_t)t->oh * 4 + (t->fbo_split ? pq * 16 : 0) +
+           (t->fbo_half ? q * 8 : 0) + (t->fbo_c ? s * 8 : 0);
+}
+
+static ps_code alloc_target(render_ctx *r, int nw, int nh, int now_, int noh, ps_error *err);
+
+/* Targets are kept at least as large as the largest frame seen (frames render into the
+ * lower-left corner through the viewport), as long as they stay within
+ * render_desc.target_keep_bytes: a frame that needs more gets targets of its own size
+ * (rounded), the same for the next frame of that size, and the size they had before for
+ * the next smaller frame (or render_trim, when the context is idle first), so that one
+ * large request does not hold its memory for the life of the context. */
 static ps_code ensure_target(render_ctx *r, int w, int h, int ow, int oh, ps_error *err)
 {
-    GladGLContext *gl = r->gl;
     target *t = &r->t;
-    if (w <= t->w && h <= t->h && ow <= t->ow && oh <= t->oh) return PS_OK;
-    int nw = w > t->w ? w : t->w, nh = h > t->h ? h : t->h;
     /* a multiple of 4: a 2x2 block of samples, and the helper invocations of a 2x2 quad of
      * blocks at an odd edge, never read past the planes (the geometry pass clears them
      * to the frame's size rounded so) */
-    nw = (nw + 3) & ~3, nh = (nh + 3) & ~3;
-    int now_ = ow > t->ow ? ow : t->ow, noh = oh > t->oh ? oh : t->oh;
+    const int rw = (w + 3) & ~3, rh = (h + 3) & ~3;
+    const bool fits = t->fbo_g && w <= t->w && h <= t->h && ow <= t->ow && oh <= t->oh;
+    const bool kept = plan_bytes(t->w, t->h, t->ow, t->oh) <= r->target_keep;
+    if (fits && (kept || (t->w == rw && t->h == rh && t->ow == ow && t->oh == oh))) return PS_OK;
+    /* grown: the union of what is there (or was, before a large frame) and the frame */
+    const int bw = kept ? t->w : r->kept_w, bh = kept ? t->h : r->kept_h;
+    const int bow = kept ? t->ow : r->kept_ow, boh = kept ? t->oh : r->kept_oh;
+    int nw = rw > bw ? rw : bw, nh = rh > bh ? rh : bh;
+    int now_ = ow > bow ? ow : bow, noh = oh > boh ? oh : boh;
+    if (plan_bytes(nw, nh, now_, noh) > r->target_keep) nw = rw, nh = rh, now_ = ow, noh = oh;
+    return alloc_target(r, nw, nh, now_, noh, err);
+}
+
+static ps_code alloc_target(render_ctx *r, int nw, int nh, int now_, int noh, ps_error *err)
+{
+    GladGLContext *gl = r->gl;
+    target *t = &r->t;
     free_target(gl, t);
     t->w = nw, t->h = nh, t->ow = now_, t->oh = noh;
+    if (plan_bytes(nw, nh, now_, noh) <= r->target_keep)
+        r->kept_w = nw, r->kept_h = nh, r->kept_ow = now_, r->kept_oh = noh;
 
     /* depth and normal, 8 bytes a sample (shaders/surface.glsl) */
     t->tex_surface = make_tex(gl, GL_RG32UI, GL_RG_INTEGER, GL_UNSIGNED_INT, nw, nh, GL_NEAREST);
@@ -1050,8 +1097,8 @@ static shade_prog *shade_choose(render_ctx *r, const shade_key *key, int *deferr
  * that the driver compiles its code for that state now: llvmpipe generates a fragment
  * shader's machine code at the first draw with a given program and state, not at link
  * time. The pixel it may leave is cleared by the next frame. Needs the targets, which the
- * frame that queued sp made (the split planes made again here if a larger frame since
- * made new targets). */
+ * frame that queued sp made (the split planes made again here if new targets were made
+ * since: a larger frame's, or render_prepare's after one). */
 /* Clears within the w x h corner of the targets, scissored: the targets grow to the
  * largest frame seen, and an unscissored clear clears all of them (after one 1600x1200
  * frame, the geometry pass of a 256² frame at antialias 2 took 15 ms instead of 2.5).
@@ -1067,7 +1114,8 @@ static void clear_region(GladGLContext *gl, int w, int h)
 static void shade_prime(render_ctx *r, const shade_prog *sp)
 {
     GladGLContext *gl = r->gl;
-    if (sp->key.split && ensure_split_target(r, NULL) != PS_OK) return; /* primed by its first frame */
+    if (!r->t.fbo_g) return; /* no targets (their allocation failed): primed by its first frame */
+    if (sp->key.split && ensure_split_target(r, NULL) != PS_OK) return; /* likewise */
     /* the framebuffer's formats are part of llvmpipe's state: the one frames of sp use */
     gl->BindFramebuffer(GL_FRAMEBUFFER, sp->key.split ? r->t.fbo_split : r->t.fbo_direct);
     gl->Viewport(0, 0, 1, 1);
@@ -1116,6 +1164,41 @@ static ps_code warm_up(render_ctx *r, ps_error *err)
     return rc;
 }
 
+/* Targets larger than render_desc.target_keep_bytes back to the size they had before
+ * (or a 4x4 frame's when they never were within it). A 1x1 draw of the coverage pass on the new targets follows: the driver
+ * holds the last draw's textures and framebuffer (llvmpipe's set-up keeps references
+ * until the next draw replaces them), so without it one deleted plane (61 MB after a
+ * 1600x1200 frame at antialias 2) stayed resident until the next frame. */
+int render_trim(render_ctx *r, ps_error *err)
+{
+    target *t = &r->t;
+    if (!t->fbo_g || plan_bytes(t->w, t->h, t->ow, t->oh) <= r->target_keep) return 0;
+    GladGLContext *gl = r->gl;
+    gl_backend_enter(r->ctx);
+    ps_code rc = r->kept_w ? alloc_target(r, r->kept_w, r->kept_h, r->kept_ow, r->kept_oh, err)
+                           : alloc_target(r, 4, 4, 4, 4, err);
+    if (rc == PS_OK) {
+        gl->BindFramebuffer(GL_FRAMEBUFFER, t->fbo_cover);
+        gl->Viewport(0, 0, 1, 1);
+        gl->ColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
+        gl->Enable(GL_DEPTH_TEST);
+        gl->DepthFunc(GL_ALWAYS);
+        gl->UseProgram(r->prog_cover);
+        bind_tex(gl, 2, GL_TEXTURE_2D, t->tex_surface, r->loc.c_surface);
+        gl->BindVertexArray(r->empty_vao);
+        gl->DrawArrays(GL_TRIANGLES, 0, 3);
+        gl->ColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+        gl->DepthFunc(GL_LESS);
+        gl->Disable(GL_DEPTH_TEST);
+        wait_idle(r);
+        if (gl->GetError() != GL_NO_ERROR) rc = ps_error_set(err, PS_ERR_GL, NULL, "GL error while shrinking the render targets");
+    }
+    gl_backend_leave(r->ctx);
+    if (rc != PS_OK) return -1;
+    r->trimmed++;
+    return 1;
+}
+
 int render_prepare(render_ctx *r, ps_error *err)
 {
     int i = r->npending - 1; /* the newest first: the style being edited */
@@ -1154,8 +1237,8 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
                      uint8_t **out, render_timing *timing, ps_error *err)
 {
     GladGLContext *gl = r->gl;
-    render_timing tm = {.prepared = r->prepared};
-    r->prepared = 0;
+    render_timing tm = {.prepared = r->prepared, .trimmed = r->trimmed};
+    r->prepared = r->trimmed = 0;
     int floor_only = opts && opts->floor;
     int ow = s->width, oh = s->height;
     int aa = s->antialias > 0 ? s->antialias : 1;

@@ -48,6 +48,13 @@ typedef struct render_desc {
                                  the one specialised to each layer is built by
                                  render_prepare, or by the next frame that asks for it;
                                  0: built by the frame that first needs it */
+    size_t target_keep_bytes; /* render targets (the G-buffer, depths, output planes)
+                                 kept between frames; 0 means 160 MiB (1600x1200 at
+                                 antialias 1 needs 71, 2048x2048 at 1 or 1024x1024 at 2
+                                 about 150). A frame that needs more gets targets of its
+                                 own size, which render_trim shrinks back (or the next
+                                 smaller frame replaces): what an idle context holds is
+                                 bounded by this, not by the largest frame it ever drew */
 } render_desc;
 
 typedef struct render_timing {
@@ -59,7 +66,10 @@ typedef struct render_timing {
     int mesh_cache_hit;        /* 1 when the mesh was already resident */
     int deferred;              /* 1 when the frame shaded with a stand-in while the program
                                   specialised to its layers waits (defer_specialised) */
-    int prepared;              /* render_prepare calls that did work since the frame before */
+    int prepared;              /* render_prepare calls that built a program or drew the
+                                  warm-up frames since the frame before */
+    int trimmed;               /* render_trim calls that shrank a large frame's targets
+                                  since the frame before */
 } render_timing;
 
 /* A decoded mask image (greyscale in the red channel), borrowed for one frame. */
@@ -105,6 +115,17 @@ ps_code render_frame(render_ctx *r, const style *s, const mesh *m, const char *m
  * the stand-in, and it is not tried again). */
 int render_prepare(render_ctx *r, ps_error *err);
 
+/* When the render targets exceed render_desc.target_keep_bytes (the last frame was
+ * larger), shrinks them back to the size they had before it, and makes the driver let go
+ * of the old ones (a 1x1 draw), so that their memory goes back to the system. Call when
+ * the context has been idle a while (the daemon's workers: RENDER_TRIM_IDLE_MS): right
+ * after every large frame, a stream of them would make its targets again each time (1024x768 at
+ * antialias 2: 87 -> 110 ms a frame). Returns 1 when it shrank them, 0 when there was
+ * nothing to do, -1 with err when the new targets could not be made (the next frame
+ * makes them). */
+#define RENDER_TRIM_IDLE_MS 1000
+int render_trim(render_ctx *r, ps_error *err);
+
 /* Drops the cached GPU copy of mesh_key, if any (after a mesh is deleted). */
 void render_forget_mesh(render_ctx *r, const char *mesh_key);
 
@@ -115,6 +136,10 @@ bool render_mesh_resident(const render_ctx *r, const char *mesh_key);
 
 /* Bytes of GPU memory held by the mesh cache. */
 size_t render_mesh_cache_bytes(const render_ctx *r);
+
+/* Bytes of render targets the context holds (allocated: a plane that no frame wrote may
+ * not be resident). */
+size_t render_target_bytes(const render_ctx *r);
 
 /* Frees every GL resource (gl must be current); NULL does nothing. */
 void render_destroy(render_ctx *r);

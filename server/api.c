@@ -200,7 +200,7 @@ int api_gauges(void *user, metrics_gauge *out, int max)
     int queued = 0, in_flight = 0, ready = 0, starting = 0, failed = 0;
     size_t cbytes = 0, centries = 0, mbytes = 0, mentries = 0, scount = 0;
     long long sbytes = 0;
-    double rebuilds = 0, deferred = 0, prepared = 0;
+    double rebuilds = 0, deferred = 0, prepared = 0, trimmed = 0;
     if (a->pool) {
         pool_depth(a->pool, &queued, &in_flight);
         pool_counts(a->pool, &ready, &starting, &failed);
@@ -210,6 +210,7 @@ int api_gauges(void *user, metrics_gauge *out, int max)
             rebuilds += info[i].rebuilds;
             deferred += (double)info[i].frames_deferred;
             prepared += (double)info[i].prepared;
+            trimmed += (double)info[i].trimmed;
         }
     }
     cache_stats(a->cache, &cbytes, &centries);
@@ -227,6 +228,8 @@ int api_gauges(void *user, metrics_gauge *out, int max)
          deferred},
         {"primshade_render_prepared", "Shading programs built and warm-up frames drawn by idle render workers (as their next frames report it).",
          prepared},
+        {"primshade_render_targets_trimmed", "Times an idle render worker shrank the render targets that a frame larger than --target-keep-bytes left (as its next frame reports it).",
+         trimmed},
         {"primshade_response_cache_bytes", "Bytes held by the response cache.", (double)cbytes},
         {"primshade_response_cache_entries", "Responses held by the response cache.", (double)centries},
         {"primshade_mesh_cache_bytes", "Bytes of imported meshes held in memory.", (double)mbytes},

@@ -54,6 +54,8 @@
       "imported meshes kept in memory (CPU side), least recently used dropped first")               \
     X(BYTES, gpu_mesh_cache_bytes, 256 * CONFIG_MiB, CONFIG_MiB, 1024 * 1024 * CONFIG_MiB,          \
       "meshes kept resident per GL context")                                                        \
+    X(BYTES, target_keep_bytes, 160 * CONFIG_MiB, CONFIG_MiB, 1024 * 1024 * CONFIG_MiB,             \
+      "render targets a GL context keeps between frames (1600x1200 at antialias 1 needs 71 MiB); a larger frame's are shrunk back when its worker is next idle") \
     X(STR, data_dir, "", 0, 0,                                                                      \
       "mesh store folder (uploads); without XDG_STATE_HOME: ~/.local/state/primshade, without HOME: ./primshade-data") \
     X(STR, mesh_dir, "", 0, 0, "read-only mesh library folder (style \"mesh\": \"FILE.obj\"); none by default") \

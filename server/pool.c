@@ -211,6 +211,7 @@ static void *worker_main(void *arg)
     }
 
     bool prepared = false; /* nothing left for render_prepare since the last job */
+    bool trimmed = false;  /* render_trim called since the last job */
     for (;;) {
         pthread_mutex_lock(&p->lock);
         while (!p->head && !w->forget && !p->stopping) {
@@ -225,9 +226,28 @@ static void *worker_main(void *arg)
                 pthread_mutex_lock(&p->lock);
                 continue;
             }
+            if (rd.r && !trimmed) {
+                /* idle a while with nothing left to build: a large frame's targets given
+                 * back (not at once: a stream of large frames would make them each time) */
+                struct timespec until;
+                clock_gettime(CLOCK_REALTIME, &until);
+                until.tv_sec += RENDER_TRIM_IDLE_MS / 1000;
+                until.tv_nsec += (long)(RENDER_TRIM_IDLE_MS % 1000) * 1000000L;
+                if (until.tv_nsec >= 1000000000L) until.tv_sec++, until.tv_nsec -= 1000000000L;
+                if (pthread_cond_timedwait(&p->job_ready, &p->lock, &until) == ETIMEDOUT && !p->head && !w->forget &&
+                    !p->stopping) {
+                    trimmed = true;
+                    pthread_mutex_unlock(&p->lock);
+                    ps_error terr = {0};
+                    if (render_trim(rd.r, &terr) < 0)
+                        fprintf(stderr, "primshade: worker %d: idle work failed: %s\n", w->index, terr.message);
+                    pthread_mutex_lock(&p->lock);
+                }
+                continue;
+            }
             pthread_cond_wait(&p->job_ready, &p->lock);
         }
-        if (p->head) prepared = false;
+        if (p->head) prepared = false, trimmed = false;
         forget_item *forget = w->forget;
         w->forget = NULL;
         pool_job *job = p->head;
@@ -281,6 +301,7 @@ static void *worker_main(void *arg)
                     timing.readback_ms += ft.readback_ms;
                     timing.deferred += ft.deferred;
                     timing.prepared += ft.prepared;
+                    timing.trimmed += ft.trimmed;
                 }
             } else if (rc == PS_OK) {
                 rc = draw(&rd, &job->style, m, job->mesh_key, &ro, &job->pixels, &timing, &job->err);
@@ -299,6 +320,7 @@ static void *worker_main(void *arg)
             w->info.frames++;
             w->info.frames_deferred += (unsigned)timing.deferred;
             w->info.prepared += (unsigned)timing.prepared;
+            w->info.trimmed += (unsigned)timing.trimmed;
             pthread_mutex_unlock(&p->lock);
             if (rc == PS_ERR_GL) {
                 /* The context may be unusable: throw it away and build a new one, backing

@@ -101,6 +101,7 @@ typedef struct pool_worker_info {
     int rebuilds;
     unsigned long long frames_deferred; /* shaded with a stand-in program (render_prepare) */
     unsigned long long prepared;  /* idle work done by render_prepare, as frames report it */
+    unsigned long long trimmed;   /* of it, a large frame's targets shrunk (not in prepared) */
 } pool_worker_info;
 
 /* Starts the threads (contexts open in the background; see pool_info). NULL with err

@@ -111,8 +111,8 @@ int rproc_child_main(int argc, char **argv)
     char token[96];
     rp_token(token, sizeof token);
     if (argc < 2 || strcmp(argv[1], token) != 0) return RP_EXIT_WIRE; /* another build's parent */
-    if (argc != 6) {
-        fprintf(stderr, "primshade: --render-child TOKEN KIND SOFTWARE GPU_MESH_BYTES DEFER (internal)\n");
+    if (argc != 7) {
+        fprintf(stderr, "primshade: --render-child TOKEN KIND SOFTWARE GPU_MESH_BYTES DEFER TARGET_KEEP_BYTES (internal)\n");
         return 2;
     }
     /* a hung parent's child must not outlive it: the socket's end covers the rest */
@@ -121,7 +121,8 @@ int rproc_child_main(int argc, char **argv)
     rproc_tune_malloc();
     int fd = RP_FD;
     gl_backend_desc bd = {.kind = (gl_backend_kind)atoi(argv[2]), .prefer_software = atoi(argv[3]) != 0};
-    render_desc rd = {.mesh_cache_bytes = (size_t)strtoull(argv[4], NULL, 10), .defer_specialised = atoi(argv[5]) != 0};
+    render_desc rd = {.mesh_cache_bytes = (size_t)strtoull(argv[4], NULL, 10), .defer_specialised = atoi(argv[5]) != 0,
+                      .target_keep_bytes = (size_t)strtoull(argv[6], NULL, 10)};
     ps_error err = {0};
     gl_context *gl = gl_backend_open(&bd, &err);
     render_ctx *r = gl ? render_create(gl, &rd, &err) : NULL;
@@ -150,6 +151,11 @@ int rproc_child_main(int argc, char **argv)
             int done = render_prepare(r, &perr);
             if (done < 0) fprintf(stderr, "primshade-render: idle work failed: %s\n", perr.message);
             if (done <= 0) break;
+        }
+        /* idle a while with nothing left to build: a large frame's targets given back */
+        if (poll(&pfd, 1, RENDER_TRIM_IDLE_MS) == 0) {
+            ps_error terr = {0};
+            if (render_trim(r, &terr) < 0) fprintf(stderr, "primshade-render: idle work failed: %s\n", terr.message);
         }
         rp_head h;
         if (recv_all(fd, &h, sizeof h, 0)) break; /* the parent closed: done */

@@ -155,7 +155,8 @@ int serve_main(int argc, char **argv)
     a.meshes = meshcache_create((size_t)cfg.mesh_cache_bytes, api_load_mesh, &a);
     pool_desc pd = {.workers = (int)cfg.workers, .encoders = (int)cfg.encoders, .queue = (int)cfg.queue,
                     .backend = {.kind = kind, .prefer_software = cfg.software},
-                    .render = {.mesh_cache_bytes = (size_t)cfg.gpu_mesh_cache_bytes, .defer_specialised = 1},
+                    .render = {.mesh_cache_bytes = (size_t)cfg.gpu_mesh_cache_bytes, .defer_specialised = 1,
+                               .target_keep_bytes = (size_t)cfg.target_keep_bytes},
                     .meshes = a.meshes, .mask_dir = a.meshref.mesh_dir, .metrics = a.metrics,
                     .processes = cfg.render_processes, .frame_timeout_s = (int)cfg.render_timeout,
                     .fail_gl_every = (int)cfg.test_fail_gl_every,

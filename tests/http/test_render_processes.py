@@ -47,6 +47,14 @@ def minor_faults(pid):
         return int(f.read().rsplit(")", 1)[1].split()[7])
 
 
+def status_kib(pid, field):
+    with open("/proc/%d/status" % pid) as f:
+        for line in f:
+            if line.startswith(field + ":"):
+                return int(line.split()[1])
+    raise AssertionError("no %s in /proc/%d/status" % (field, pid))
+
+
 def exe_of(pid):
     return os.path.basename(os.readlink("/proc/%d/exe" % pid))
 
@@ -207,6 +215,44 @@ class RenderProcesses(unittest.TestCase):
                 if os.environ.get("PS_SANITIZED"):
                     continue  # ASan's allocator replaces glibc's (and ignores mallopt)
                 self.assertLess(per_frame, 400 if mode else 200, "page faults a frame of the 110k-triangle mesh")
+
+    def test_a_large_frame_gives_its_memory_back(self):
+        # A frame whose render targets exceed --target-keep-bytes (1024x768 at antialias 2:
+        # 3.1M samples, 94 MB of planes, which llvmpipe zeroes when it makes them) leaves
+        # none of them behind: the worker, idle a second, shrinks them back (render_trim),
+        # the process's RSS returns to what it was before but for the heap's growth (up to
+        # 32 MiB kept free at its top, RPROC_TRIM_THRESHOLD: 17.5 MB here, 91 MB without
+        # the trim), and the next frame counts the trim.
+        small = small_style(width=128, height=128, antialias=2)
+        big = dict(small, width=1024, height=768)
+        for mode in ([], ["--no-render-processes"]):
+            with self.subTest(mode=mode or "render processes"), \
+                    Daemon("--workers", "1", "--cache-bytes", "0", "--target-keep-bytes", "16M", *mode) as d:
+                w = wait_worker(d, 0, lambda w: w["state"] == "ready")
+                pid = w["pid"] if not mode else d.proc.pid
+                for i in range(3):
+                    self.assertEqual(d.render(dict(small, time=i)).status, 200)
+                time.sleep(1.5)  # the idle worker's specialised programs, then steady frames
+                self.assertEqual(d.render(dict(small, time=9)).status, 200)
+                time.sleep(0.5)
+                rss0 = status_kib(pid, "VmRSS")
+                r = d.render(dict(big, time=10))
+                self.assertEqual(r.status, 200, r.body)
+                self.assertEqual(int.from_bytes(r.body[16:20], "big"), 1024)  # the PNG's IHDR width
+                deadline, rss = time.time() + 10, None
+                while time.time() < deadline:
+                    rss = status_kib(pid, "VmRSS")
+                    if rss - rss0 <= 40 * 1024:
+                        break
+                    time.sleep(0.1)
+                peak = status_kib(pid, "VmHWM")
+                self.assertEqual(d.render(dict(small, time=11)).status, 200)
+                self.assertEqual(d.metric("primshade_render_targets_trimmed"), 1, d.log())
+                if os.environ.get("PS_SANITIZED"):
+                    continue  # ASan's allocator holds freed blocks (its quarantine)
+                self.assertGreater(peak - rss0, 64 * 1024, "the large frame did not show in the peak RSS")
+                self.assertLessEqual(rss - rss0, 40 * 1024,
+                                     "RSS %d KiB before the large frame, %d KiB 10 s after it (peak %d)" % (rss0, rss, peak))
 
     def test_render_processes_end_with_the_daemon(self):
         for sig in (signal.SIGTERM, signal.SIGKILL):

@@ -9,7 +9,8 @@
  * supersampled frame is the box filter of its samples (antialias 2 and 4: the shading
  * pass shades a 2x2 block of samples per invocation, and at 4 the resolve pass filters
  * those blocks again); and a frame does not depend on the frames rendered before it in the
- * same context (the passes leave planes uncleared where nothing reads them). */
+ * same context (the passes leave planes uncleared where nothing reads them), nor keep a
+ * large frame's targets past render_desc.target_keep_bytes. */
 #include "testutil.h"
 
 #include <math.h>
@@ -362,6 +363,102 @@ static void test_frames_independent(void **state)
     for (size_t i = 0; i < NS; i++) free(first[i][0]), free(first[i][1]);
 }
 
+static long rss_kib(void)
+{
+    FILE *fp = fopen("/proc/self/status", "r");
+    if (!fp) fail_msg("cannot read /proc/self/status");
+    char line[256];
+    long kib = -1;
+    while (fgets(line, sizeof line, fp))
+        if (sscanf(line, "VmRSS: %ld kB", &kib) == 1) break;
+    fclose(fp);
+    if (kib < 0) fail_msg("no VmRSS in /proc/self/status");
+    return kib;
+}
+
+static uint8_t *render_sized(render_ctx *rc, int w, int h, int aa, render_timing *tm)
+{
+    char json[1024];
+    snprintf(json, sizeof json,
+             "{\"width\": %d, \"height\": %d, \"antialias\": %d, \"curvature\": {\"scale\": 2},"
+             " \"layers\": [{\"extent\": 180, \"color\": \"#202020\"},"
+             " {\"falloff\": 120, \"cutoff\": 150, \"enhancement\": 40, \"transition\": 30,"
+             "  \"ramp\": [{\"at\": 0, \"color\": \"#ffe0c0\"}, {\"at\": 1, \"color\": \"#000000\"}]}]}",
+             w, h, aa);
+    style *s = malloc(sizeof *s);
+    ps_error err = {0};
+    if (style_parse(json, strlen(json), NULL, s, &err) != PS_OK) fail_msg("%s: %s: %s", json, err.path, err.message);
+    mesh *m = mesh_builtin("blob", 0, &err);
+    if (!m) fail_msg("mesh: %s", err.message);
+    uint8_t *px = NULL;
+    if (render_frame(rc, s, m, "builtin:blob", NULL, &px, tm, &err) != PS_OK) fail_msg("render: %s", err.message);
+    mesh_free(m);
+    free(s);
+    return px;
+}
+
+/* A frame larger than render_desc.target_keep_bytes does not leave its targets behind:
+ * render_trim (idle) shrinks them back to the size they had, and the memory goes back
+ * to the system; a frame of that size again, or a smaller one, draws the same pixels as
+ * before; a smaller frame still over the bound gets targets of its own size. */
+static void test_large_frame_targets_given_back(void **state)
+{
+    fixture *f = *state;
+    const size_t keep = (size_t)8 << 20;
+    ps_error err = {0};
+    render_destroy(f->rc);
+    f->rc = render_create(f->ctx, &(render_desc){.target_keep_bytes = keep}, &err);
+    if (!f->rc) fail_msg("render_create: %s", err.message);
+    render_ctx *rc = f->rc;
+    while (render_prepare(rc, &err) > 0) {
+    }
+    uint8_t *small = render_sized(rc, 96, 80, 2, NULL);
+    const size_t bytes0 = render_target_bytes(rc);
+    if (bytes0 == 0 || bytes0 > keep) fail_msg("a 96x80 frame's targets: %zu bytes, bound %zu", bytes0, keep);
+    const long rss0 = rss_kib();
+    /* 1600x1200 at antialias 2: 7.7M samples, over 200 MB of planes, about 107 MB of them
+     * written by every frame (the surface plane, the depths, the output) */
+    uint8_t *big = render_sized(rc, 1600, 1200, 2, NULL);
+    const size_t bytes1 = render_target_bytes(rc);
+    const long rss1 = rss_kib();
+    if (bytes1 < (size_t)3200 * 2400 * 28) fail_msg("the 1600x1200 frame's targets: %zu bytes", bytes1);
+    const int sanitized = getenv("PS_SANITIZED") != NULL; /* ASan's allocator holds freed blocks */
+    if (!sanitized && rss1 - rss0 < 64 * 1024)
+        fail_msg("RSS grew %ld KiB with the 1600x1200 frame: the measurement does not see the targets", rss1 - rss0);
+    if (render_prepare(rc, &err) != 0 || render_target_bytes(rc) != bytes1)
+        fail_msg("render_prepare did work after the large frame (%s)", err.message);
+    int done = render_trim(rc, &err);
+    if (done != 1) fail_msg("render_trim after the large frame returned %d (%s)", done, err.message);
+    const size_t bytes2 = render_target_bytes(rc);
+    if (bytes2 != bytes0) fail_msg("after render_trim the targets hold %zu bytes, %zu before the large frame", bytes2, bytes0);
+    const long rss2 = rss_kib();
+    /* all of it back (the driver's references to the last draw's planes included), but
+     * the heap's growth: the 7.7 MB image this test holds and the readback's buffers
+     * (0-24 MB in all here; 75-82 MB with a deleted 61 MB plane still bound) */
+    if (!sanitized && rss2 - rss0 > 40 * 1024)
+        fail_msg("RSS %ld KiB before the large frame, %ld KiB after, %ld KiB once its targets were shrunk: not given back",
+                 rss0, rss1, rss2);
+    print_message("targets: %zu bytes at 96x80, %zu at 1600x1200 (antialias 2), %zu once shrunk; RSS %ld, %ld, %ld KiB\n",
+                  bytes0, bytes1, bytes2, rss0, rss1, rss2);
+    if ((done = render_trim(rc, &err)) != 0) fail_msg("render_trim again returned %d (%s)", done, err.message);
+
+    render_timing tm = {0};
+    uint8_t *small2 = render_sized(rc, 96, 80, 2, &tm);
+    if (tm.trimmed != 1) fail_msg("the next frame reports %d trims, expected 1", tm.trimmed);
+    if (memcmp(small, small2, (size_t)96 * 80 * 4)) fail_msg("the 96x80 frame differs after the targets were shrunk");
+    uint8_t *big2 = render_sized(rc, 1600, 1200, 2, NULL);
+    if (memcmp(big, big2, (size_t)1600 * 1200 * 4)) fail_msg("the 1600x1200 frame differs when drawn again");
+    if (render_target_bytes(rc) != bytes1) fail_msg("the second 1600x1200 frame: %zu bytes, %zu the first time", render_target_bytes(rc), bytes1);
+    /* smaller, still over the bound: targets of its own size, not the larger frame's */
+    uint8_t *mid = render_sized(rc, 800, 600, 2, NULL);
+    const size_t bytes3 = render_target_bytes(rc);
+    if (bytes3 > bytes1 / 3 || bytes3 <= keep) fail_msg("an 800x600 frame after the 1600x1200 one: %zu bytes (that one %zu)", bytes3, bytes1);
+    uint8_t *small3 = render_sized(rc, 96, 80, 2, NULL);
+    if (render_target_bytes(rc) != bytes0) fail_msg("a 96x80 frame after large ones: %zu bytes, %zu before them", render_target_bytes(rc), bytes0);
+    if (memcmp(small, small3, (size_t)96 * 80 * 4)) fail_msg("the 96x80 frame differs after the large frames");
+    free(small), free(small2), free(small3), free(big), free(big2), free(mid);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -369,10 +466,12 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_same_image_either_way, open_egl, close_fixture),
         cmocka_unit_test_setup_teardown(test_frames_independent, open_egl, close_fixture),
         cmocka_unit_test_setup_teardown(test_supersampled_is_box_filter, open_egl, close_fixture),
+        cmocka_unit_test_setup_teardown(test_large_frame_targets_given_back, open_egl, close_fixture),
         cmocka_unit_test_setup_teardown(test_background_exact, open_osmesa, close_fixture),
         cmocka_unit_test_setup_teardown(test_same_image_either_way, open_osmesa, close_fixture),
         cmocka_unit_test_setup_teardown(test_frames_independent, open_osmesa, close_fixture),
         cmocka_unit_test_setup_teardown(test_supersampled_is_box_filter, open_osmesa, close_fixture),
+        cmocka_unit_test_setup_teardown(test_large_frame_targets_given_back, open_osmesa, close_fixture),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
