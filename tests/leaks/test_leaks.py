@@ -21,6 +21,10 @@ had to hide along with ours. Mesh imports of the daemon run in a
 child process that valgrind does not follow (--trace-children=no): the importer is
 checked in-process by the thumbnails run instead.
 
+Where the CPU's CPUID does not report RDTSCP (some virtual machines), valgrind cannot
+decode that instruction, which libhwy (through OpenImageIO) runs in a constructor:
+tests/leaks/no_rdtscp.c, preloaded then, takes that one call (it says why).
+
 Each run writes valgrind's XML; every <error> in it (suppressed ones are not listed)
 fails the test with its kind and stack."""
 import json
@@ -50,11 +54,27 @@ def tiny(mesh="builtin:torus", size=24):
     return small_style(mesh=mesh, width=size, height=size, antialias=1)
 
 
+def cpu_reports_rdtscp():
+    with open("/proc/cpuinfo") as f:
+        for line in f:
+            if line.startswith("flags"):
+                return "rdtscp" in line.split()
+    return True
+
+
 def env():
     e = dict(os.environ)
     e.update({"GALLIUM_DRIVER": "llvmpipe", "XDG_RUNTIME_DIR": e.get("XDG_RUNTIME_DIR", "/tmp"),
               "MESA_SHADER_CACHE_DISABLE": "true"})
     e.pop("ASAN_OPTIONS", None)
+    if not cpu_reports_rdtscp():
+        # valgrind 3.19 cannot decode RDTSCP here, which libhwy runs at load time:
+        # tests/leaks/no_rdtscp.c (built by leaks.cmake) takes that one call
+        shim = os.environ.get("PS_NO_RDTSCP")
+        if not shim or not os.path.exists(shim):
+            raise AssertionError("this CPU does not report RDTSCP and PS_NO_RDTSCP (tests/leaks/no_rdtscp.c, "
+                                 "built by leaks.cmake) is not there: %r" % shim)
+        e["LD_PRELOAD"] = shim
     return e
 
 
