@@ -78,31 +78,31 @@ float curvature_at(ivec2 c, uvec2 s)
 #ifndef PS_CURV_SHARED
 #define PS_CURV_SHARED 1
 #endif
-// The slopes of one normal component along dir at two neighbouring samples a and
-// b = a + dir (ta, tb: their taps), each exactly as curv_deriv computes it, where the taps
-// are contiguous (u_stride <= 8, so k = j: the program is built with PS_CURV_SHARED 1):
-// a's taps at offsets -K..K from a and b's at -K..K from b are the samples from a - K to
-// a + K + 1, each fetched and decoded once for both. Each slope sums its taps in the order
-// curv_deriv does (k increasing), adding 0 where curv_deriv skips a tap.
-vec2 curv_deriv_pair(ivec2 a, ivec2 dir, int comp, CurvTap ta, CurvTap tb)
+// The slopes of one normal component along a row (a column) at two neighbouring samples
+// a and b = a + dir (ta, tb: their taps), each exactly as curv_deriv computes it, where the
+// taps are contiguous (u_stride <= 8, so k = j: the program is built with PS_CURV_SHARED
+// 1): a's taps at offsets -K..K from a and b's at -K..K from b are the samples from a - K
+// to a + K + 1, each fetched and decoded once for both. curv_acc adds the tap at offset o
+// from a, q, to acc (a's sums in xy, b's in zw) in the order curv_deriv adds them (k
+// increasing), 0 where curv_deriv skips it (inside: q is within the frame); curv_fin
+// divides. The four pairs of a 2x2
+// block step through their taps in one loop (curvature_quad): four loops, one a pair,
+// cost 0.94x that per frame of the six-layer bunny at 256², antialias 2 (llvmpipe pays
+// per iteration).
+void curv_acc(ivec2 q, bool inside, int o, int taps, int comp, CurvTap ta, CurvTap tb, inout vec4 acc)
 {
-    ivec2 sz = u_extent;
-    int taps = min(u_stride, 8);
-    float na = 0.0, da = 0.0, nb = 0.0, db = 0.0;
-    for (int o = -taps; o <= taps + 1; o++) {
-        ivec2 q = a + dir * o;
-        if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, sz))) continue;
-        CurvTap tq = curv_tap(q);
-        bool ua = o != 0 && o <= taps && curv_same_surface(ta, tq);
-        bool ub = o != 1 && o >= 1 - taps && curv_same_surface(tb, tq);
-        float xa = float(o) / u_samples_per_pixel, xb = float(o - 1) / u_samples_per_pixel;
-        na += ua ? xa * (tq.n[comp] - ta.n[comp]) : 0.0;
-        da += ua ? xa * xa : 0.0;
-        nb += ub ? xb * (tq.n[comp] - tb.n[comp]) : 0.0;
-        db += ub ? xb * xb : 0.0;
-    }
-    return vec2(da > 0.0 ? na / da : 0.0, db > 0.0 ? nb / db : 0.0);
+    if (!inside) return;
+    CurvTap tq = curv_tap(q);
+    bool ua = o != 0 && o <= taps && curv_same_surface(ta, tq);
+    bool ub = o != 1 && o >= 1 - taps && curv_same_surface(tb, tq);
+    float xa = float(o) / u_samples_per_pixel, xb = float(o - 1) / u_samples_per_pixel;
+    acc.x += ua ? xa * (tq.n[comp] - ta.n[comp]) : 0.0;
+    acc.y += ua ? xa * xa : 0.0;
+    acc.z += ub ? xb * (tq.n[comp] - tb.n[comp]) : 0.0;
+    acc.w += ub ? xb * xb : 0.0;
 }
+
+vec2 curv_fin(vec4 a) { return vec2(a.y > 0.0 ? a.x / a.y : 0.0, a.w > 0.0 ? a.z / a.w : 0.0); }
 
 // kappa at the four samples of the 2x2 block at base, in the order (0,0), (1,0), (0,1),
 // (1,1) (s: their surface texels; a sample off the mesh gets a value that is not used).
@@ -117,10 +117,22 @@ vec4 curvature_quad(ivec2 base, uvec2 s00, uvec2 s10, uvec2 s01, uvec2 s11)
         t[k].n = surface_normal_xy(s[k]);
         t[k].on = true;
     }
-    vec2 x0 = curv_deriv_pair(base, ivec2(1, 0), 0, t[0], t[1]);
-    vec2 x1 = curv_deriv_pair(base + ivec2(0, 1), ivec2(1, 0), 0, t[2], t[3]);
-    vec2 y0 = curv_deriv_pair(base, ivec2(0, 1), 1, t[0], t[2]);
-    vec2 y1 = curv_deriv_pair(base + ivec2(1, 0), ivec2(0, 1), 1, t[1], t[3]);
+    int taps = min(u_stride, 8);
+    vec4 s0 = vec4(0.0), s1 = vec4(0.0), s2 = vec4(0.0), s3 = vec4(0.0);
+    // the taps within the frame, the test split into what varies along the loop and what
+    // does not (the block's rows and columns: the second ones, and for the helper
+    // invocations at the edge the first, may lie past it)
+    ivec2 lo = -base, hi = u_extent - base;
+    bool row0 = base.y < u_extent.y, row1 = base.y + 1 < u_extent.y;
+    bool col0 = base.x < u_extent.x, col1 = base.x + 1 < u_extent.x;
+    for (int o = -taps; o <= taps + 1; o++) {
+        bool in_x = o >= lo.x && o < hi.x, in_y = o >= lo.y && o < hi.y;
+        curv_acc(base + ivec2(o, 0), in_x && row0, o, taps, 0, t[0], t[1], s0);
+        curv_acc(base + ivec2(o, 1), in_x && row1, o, taps, 0, t[2], t[3], s1);
+        curv_acc(base + ivec2(0, o), in_y && col0, o, taps, 1, t[0], t[2], s2);
+        curv_acc(base + ivec2(1, o), in_y && col1, o, taps, 1, t[1], t[3], s3);
+    }
+    vec2 x0 = curv_fin(s0), x1 = curv_fin(s1), y0 = curv_fin(s2), y1 = curv_fin(s3);
     return 0.5 * (vec4(x0, x1) + vec4(y0.x, y1.x, y0.y, y1.y));
 #else
     return vec4(curvature_at(base, s00), curvature_at(base + ivec2(1, 0), s10),
