@@ -5,7 +5,7 @@
 // with x, y in OUTPUT pixels, so kappa = 1/r for a sphere whose radius is r pixels on
 // screen: positive on convex parts, negative on concave ones, larger as an object gets
 // smaller on screen (the paper's automatic level of detail). The derivatives are
-// least-squares slopes over a half-width of u_stride samples (see curv_deriv); one-sided
+// least-squares slopes over a half-width of u_stride samples (see curvature_at); one-sided
 // across depth discontinuities and the silhouette, 0 where no neighbour is on the same
 // surface. Every tap reads one 8-byte texel of the surface plane: the depth and the
 // normal's x and y. Computed where the shading needs it rather than in a pass of its own:
@@ -37,40 +37,45 @@ bool curv_same_surface(CurvTap c, CurvTap n)
     return abs(d.z) <= 3.0 * length(d.xy) + 1e-6;
 }
 
-// The slope of one normal component along dir, per output pixel: a least-squares line
-// through the centre sample and the same-surface samples at offsets k = +-1..+-K (in
-// steps so that K steps span u_stride samples). Central differences at a single offset
-// would decouple even and odd samples (a checkerboard in kappa wherever the normal field
-// is only piecewise smooth, as over a tessellated mesh); the fit couples them, and takes
-// the one-sided slope by itself across a discontinuity.
-float curv_deriv(ivec2 c, ivec2 dir, int comp, CurvTap tc)
+// Adds tap q (x: its offset in output pixels; inside: it is within the frame) to a
+// slope's sums acc (numerator, denominator), if it is on the same surface as tc.
+void curv_deriv_acc(ivec2 q, bool inside, float x, int comp, CurvTap tc, inout vec2 acc)
 {
-    ivec2 sz = u_extent;
-    int taps = min(u_stride, 8);
-    float step_ = float(u_stride) / float(taps);
-    float num = 0.0, den = 0.0;
-    for (int j = -taps; j <= taps; j++) {
-        if (j == 0) continue;
-        int k = int(floor(float(j) * step_ + 0.5));
-        ivec2 q = c + dir * k;
-        if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, sz))) continue;
-        CurvTap tq = curv_tap(q);
-        if (!curv_same_surface(tc, tq)) continue;
-        float x = float(k) / u_samples_per_pixel;   // output pixels
-        num += x * (tq.n[comp] - tc.n[comp]);
-        den += x * x;
-    }
-    return den > 0.0 ? num / den : 0.0;
+    if (!inside) return;
+    CurvTap tq = curv_tap(q);
+    if (!curv_same_surface(tc, tq)) return;
+    acc.x += x * (tq.n[comp] - tc.n[comp]);
+    acc.y += x * x;
 }
 
-// kappa at sample c, whose surface texel s is on the mesh.
+// kappa at sample c, whose surface texel s is on the mesh, from two slopes: that of the
+// normal's x along x and of its y along y, per output pixel, each a least-squares line
+// through the centre sample and the same-surface samples at offsets k = +-1..+-K (in
+// steps so that K steps span u_stride samples), within the frame. Central differences at
+// a single offset would decouple even and odd samples (a checkerboard in kappa wherever
+// the normal field is only piecewise smooth, as over a tessellated mesh); the fit couples
+// them, and takes the one-sided slope by itself across a discontinuity. The two slopes'
+// taps are stepped through in one loop (llvmpipe pays per iteration: curvature_quad),
+// each summed with k increasing.
 float curvature_at(ivec2 c, uvec2 s)
 {
     CurvTap tc;
     tc.p = surface_position(s, c);
     tc.n = surface_normal_xy(s);
     tc.on = true;
-    return 0.5 * (curv_deriv(c, ivec2(1, 0), 0, tc) + curv_deriv(c, ivec2(0, 1), 1, tc));
+    int taps = min(u_stride, 8);
+    float step_ = float(u_stride) / float(taps);
+    ivec2 lo = -c, hi = u_extent - c;
+    bool row = c.y < u_extent.y, col = c.x < u_extent.x;
+    vec2 sx = vec2(0.0), sy = vec2(0.0);
+    for (int j = -taps; j <= taps; j++) {
+        if (j == 0) continue;
+        int k = int(floor(float(j) * step_ + 0.5));
+        float x = float(k) / u_samples_per_pixel;   // output pixels
+        curv_deriv_acc(c + ivec2(k, 0), row && k >= lo.x && k < hi.x, x, 0, tc, sx);
+        curv_deriv_acc(c + ivec2(0, k), col && k >= lo.y && k < hi.y, x, 1, tc, sy);
+    }
+    return 0.5 * ((sx.y > 0.0 ? sx.x / sx.y : 0.0) + (sy.y > 0.0 ? sy.x / sy.y : 0.0));
 }
 
 #ifdef PS_AA
@@ -79,12 +84,12 @@ float curvature_at(ivec2 c, uvec2 s)
 #define PS_CURV_SHARED 1
 #endif
 // The slopes of one normal component along a row (a column) at two neighbouring samples
-// a and b = a + dir (ta, tb: their taps), each exactly as curv_deriv computes it, where the
+// a and b = a + dir (ta, tb: their taps), each exactly as curvature_at computes it, where the
 // taps are contiguous (u_stride <= 8, so k = j: the program is built with PS_CURV_SHARED
 // 1): a's taps at offsets -K..K from a and b's at -K..K from b are the samples from a - K
 // to a + K + 1, each fetched and decoded once for both. curv_acc adds the tap at offset o
-// from a, q, to acc (a's sums in xy, b's in zw) in the order curv_deriv adds them (k
-// increasing), 0 where curv_deriv skips it (inside: q is within the frame); curv_fin
+// from a, q, to acc (a's sums in xy, b's in zw) in the order curvature_at adds them (k
+// increasing), 0 where curvature_at skips it (inside: q is within the frame); curv_fin
 // divides. The four pairs of a 2x2
 // block step through their taps in one loop (curvature_quad): four loops, one a pair,
 // cost 0.94x that per frame of the six-layer bunny at 256², antialias 2 (llvmpipe pays
