@@ -97,7 +97,8 @@ typedef struct shade_key {
 typedef struct shade_prog {
     shade_key key;
     GLuint prog;
-    GLint nlayers, background, ortho, up, x, tangent, surface, unproject, ortho_surface, stride, spp, extent, ramps;
+    GLint nlayers, background, ortho, up, x, tangent, surface, surface_image, unproject, ortho_surface, stride, spp,
+        extent, ramps;
     GLint uv, inv_view, depth, height, mask[STYLE_MAX_MASKS], iso, iso_count, iso_color, iso_width, premultiplied;
     unsigned long long last_used;
 } shade_prog;
@@ -132,7 +133,7 @@ struct render_ctx {
     GLuint prog_geom[4], prog_cover, prog_resolve, prog_flat;
     struct {
         GLint g_view[4], g_proj[4], f_view, f_proj;
-        GLint c_surface, r_color, r_aa, r_height;
+        GLint c_surface, c_surface_image, r_color, r_aa, r_height;
     } loc;
     shade_prog shade[SHADE_VARIANTS]; /* [0]: every feature on, never evicted */
     int nshade;
@@ -152,6 +153,9 @@ struct render_ctx {
     char *mask_key[STYLE_MAX_MASKS];
     target t;
     size_t target_keep;  /* render_desc.target_keep_bytes */
+    int no_image;        /* render_desc.no_image_load */
+    int image;           /* the surface plane is read through image unit 0 (bind_surface) */
+    const char *read_prefix; /* what the programs that read it get first: PS_IMAGE */
     int kept_w, kept_h, kept_ow, kept_oh; /* the targets' size when last within it */
     GLint max_size;
     gpu_mesh *meshes;
@@ -257,10 +261,11 @@ static bool shade_key_equal(const shade_key *a, const shade_key *b)
 
 /* Builds the shading program for key into sp (NULL defines for the unspecialised key: the
  * shader's own defaults, every feature on, the layers in a loop). */
-static ps_code shade_build(GladGLContext *gl, const shade_key *key, shade_prog *sp, ps_error *err)
+static ps_code shade_build(GladGLContext *gl, const shade_key *key, const char *prefix, shade_prog *sp,
+                           ps_error *err)
 {
     char defs[2048];
-    int n = 0;
+    int n = snprintf(defs, sizeof defs, "%s", prefix);
     for (int i = 0; i < (int)(sizeof shade_feature_names / sizeof shade_feature_names[0]); i++)
         n += snprintf(defs + n, sizeof defs - (size_t)n, "#define PS_F_%s %d\n", shade_feature_names[i],
                       (key->features >> i) & 1);
@@ -275,7 +280,7 @@ static ps_code shade_build(GladGLContext *gl, const shade_key *key, shade_prog *
     sp->key = *key;
     n += snprintf(defs + n, sizeof defs - (size_t)n, "#define PS_AA %d\n#define PS_CURV_SHARED %d\n#define PS_SPLIT %d\n",
                   key->quad ? 2 : 1, !key->curv_apart, key->split);
-    bool plain = key->features == SF_ALL && key->nl < 0 && !key->quad && !key->curv_apart && !key->split;
+    bool plain = key->features == SF_ALL && key->nl < 0 && !key->quad && !key->curv_apart && !key->split && !*prefix;
     sp->prog = program_defs(gl, "fullscreen.vert.glsl", "shade.frag.glsl", plain ? NULL : defs, err);
     if (!sp->prog) return err ? err->code : PS_ERR_GL;
 #define SLOC(field, name) sp->field = gl->GetUniformLocation(sp->prog, name)
@@ -286,6 +291,7 @@ static ps_code shade_build(GladGLContext *gl, const shade_key *key, shade_prog *
     SLOC(x, "u_x_view");
     SLOC(tangent, "u_tangent");
     SLOC(surface, "u_surface");
+    SLOC(surface_image, "u_surface_image");
     SLOC(unproject, "u_unproject");
     SLOC(ortho_surface, "u_ortho_surface");
     SLOC(stride, "u_stride");
@@ -337,7 +343,7 @@ static shade_prog *shade_get(render_ctx *r, const shade_key *key, ps_error *err)
         r->shade[slot].prog = 0;
     }
     shade_prog sp;
-    if (shade_build(r->gl, key, &sp, err) != PS_OK) {
+    if (shade_build(r->gl, key, r->read_prefix, &sp, err) != PS_OK) {
         if (slot < r->nshade) r->shade[slot] = r->shade[--r->nshade]; /* drop the freed slot */
         return NULL;
     }
@@ -353,6 +359,11 @@ static void release(render_ctx *r);
 static bool create_resources(render_ctx *r, ps_error *err)
 {
     GladGLContext *gl = r->gl;
+    /* the surface plane read through an image where the context can (surface.glsl,
+     * PS_IMAGE): the shaders are GLSL 3.30, so through the extension (which GL 4.2
+     * drivers list, Mesa's among them) */
+    r->image = !r->no_image && gl->ARB_shader_image_load_store && gl->BindImageTexture;
+    r->read_prefix = r->image ? "#extension GL_ARB_shader_image_load_store : require\n#define PS_IMAGE 1\n" : "";
     for (int i = 0; i < 4; i++) {
         char defs[64];
         snprintf(defs, sizeof defs, "#define PS_G_TANGENT %d\n#define PS_G_UV %d\n", !!(i & GEOM_TANGENT),
@@ -364,8 +375,8 @@ static bool create_resources(render_ctx *r, ps_error *err)
     }
     if (!(r->prog_flat = program_defs(gl, "geometry.vert.glsl", "flat.frag.glsl",
                                       "#define PS_G_TANGENT 0\n#define PS_G_UV 0\n", err)) ||
-        shade_build(gl, &(shade_key){.features = SF_ALL, .nl = -1}, &r->shade[0], err) != PS_OK ||
-        !(r->prog_cover = program(gl, "fullscreen.vert.glsl", "coverage.frag.glsl", err)) ||
+        shade_build(gl, &(shade_key){.features = SF_ALL, .nl = -1}, r->read_prefix, &r->shade[0], err) != PS_OK ||
+        !(r->prog_cover = program_defs(gl, "fullscreen.vert.glsl", "coverage.frag.glsl", r->read_prefix, err)) ||
         !(r->prog_resolve = program(gl, "fullscreen.vert.glsl", "resolve.frag.glsl", err)))
         return false;
     r->nshade = 1;
@@ -373,6 +384,7 @@ static bool create_resources(render_ctx *r, ps_error *err)
     LOC(f_view, prog_flat, "u_view");
     LOC(f_proj, prog_flat, "u_proj");
     LOC(c_surface, prog_cover, "u_surface");
+    LOC(c_surface_image, prog_cover, "u_surface_image");
     LOC(r_color, prog_resolve, "u_color");
     LOC(r_aa, prog_resolve, "u_aa");
     LOC(r_height, prog_resolve, "u_height");
@@ -411,6 +423,7 @@ render_ctx *render_create(gl_context *ctx, const render_desc *desc, ps_error *er
     r->mesh_budget = desc && desc->mesh_cache_bytes ? desc->mesh_cache_bytes : (size_t)256 << 20;
     r->defer = desc && desc->defer_specialised;
     r->target_keep = desc && desc->target_keep_bytes ? desc->target_keep_bytes : (size_t)160 << 20;
+    r->no_image = desc && desc->no_image_load;
     gl_backend_enter(ctx);
     bool ok = create_resources(r, err);
     if (!ok) release(r);
@@ -456,6 +469,8 @@ static size_t plan_bytes(int w, int h, int ow, int oh)
      * four split planes, RGBA8 */
     return s * 28 + q * (4 + 8) + p * 4 + pq * 16;
 }
+
+int render_reads_image(const render_ctx *r) { return r->image; }
 
 size_t render_target_bytes(const render_ctx *r)
 {
@@ -1001,6 +1016,17 @@ static void bind_tex(GladGLContext *gl, int unit, GLenum target_, GLuint tex, GL
 }
 
 /* GL's rows run bottom to top; the image's top to bottom. */
+/* The surface plane as the input of a program that reads it (surface.glsl): its sampler
+ * on unit 2, and where the context reads it through an image, image unit 0. */
+static void bind_surface(render_ctx *r, GLint sampler_loc, GLint image_loc)
+{
+    GladGLContext *gl = r->gl;
+    bind_tex(gl, 2, GL_TEXTURE_2D, r->t.tex_surface, sampler_loc);
+    if (!r->image) return;
+    gl->BindImageTexture(0, r->t.tex_surface, 0, GL_FALSE, 0, GL_READ_ONLY, GL_RG32UI);
+    gl->Uniform1i(image_loc, 0);
+}
+
 static void flip_rows(uint8_t *px, int w, int h)
 {
     size_t row = (size_t)w * 4;
@@ -1126,7 +1152,7 @@ static void shade_prime(render_ctx *r, const shade_prog *sp)
     gl->DepthRange(1.0, 1.0);
     gl->UseProgram(sp->prog);
     bind_tex(gl, 1, GL_TEXTURE_2D, r->t.tex_tangent, sp->tangent);
-    bind_tex(gl, 2, GL_TEXTURE_2D, r->t.tex_surface, sp->surface);
+    bind_surface(r, sp->surface, sp->surface_image);
     bind_tex(gl, 4, GL_TEXTURE_2D_ARRAY, r->tex_ramps, sp->ramps);
     bind_tex(gl, 9, GL_TEXTURE_2D, r->t.tex_uv, sp->uv);
     for (int k = 0; k < STYLE_MAX_MASKS; k++)
@@ -1184,7 +1210,7 @@ int render_trim(render_ctx *r, ps_error *err)
         gl->Enable(GL_DEPTH_TEST);
         gl->DepthFunc(GL_ALWAYS);
         gl->UseProgram(r->prog_cover);
-        bind_tex(gl, 2, GL_TEXTURE_2D, t->tex_surface, r->loc.c_surface);
+        bind_surface(r, r->loc.c_surface, r->loc.c_surface_image);
         gl->BindVertexArray(r->empty_vao);
         gl->DrawArrays(GL_TRIANGLES, 0, 3);
         gl->ColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
@@ -1415,7 +1441,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
             gl->ColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
             gl->DepthFunc(GL_ALWAYS);
             gl->UseProgram(r->prog_cover);
-            bind_tex(gl, 2, GL_TEXTURE_2D, r->t.tex_surface, r->loc.c_surface);
+            bind_surface(r, r->loc.c_surface, r->loc.c_surface_image);
             gl->DrawArrays(GL_TRIANGLES, 0, 3);
             gl->ColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
         }
@@ -1445,7 +1471,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         gl->Uniform3fv(sp->up, 1, up);
         gl->Uniform3fv(sp->x, 1, xv);
         bind_tex(gl, 1, GL_TEXTURE_2D, r->t.tex_tangent, sp->tangent);
-        bind_tex(gl, 2, GL_TEXTURE_2D, r->t.tex_surface, sp->surface);
+        bind_surface(r, sp->surface, sp->surface_image);
         gl->Uniform4fv(sp->unproject, 1, unproject);
         gl->Uniform1i(sp->ortho_surface, cd.orthographic);
         gl->Uniform1i(sp->stride, stride);

@@ -55,6 +55,10 @@ typedef struct render_desc {
                                  own size, which render_trim shrinks back (or the next
                                  smaller frame replaces): what an idle context holds is
                                  bounded by this, not by the largest frame it ever drew */
+    int no_image_load;        /* 1: the passes read the surface plane with texelFetch even
+                                 where the context has image load/store (GL 4.2); 0: through
+                                 an image there, the same bits, faster on llvmpipe (tests
+                                 compare the two) */
 } render_desc;
 
 typedef struct render_timing {
@@ -140,6 +144,10 @@ size_t render_mesh_cache_bytes(const render_ctx *r);
 /* Bytes of render targets the context holds (allocated: a plane that no frame wrote may
  * not be resident). */
 size_t render_target_bytes(const render_ctx *r);
+
+/* 1 when the passes read the surface plane through an image (GL_ARB_shader_image_load_store,
+ * and not render_desc.no_image_load), 0 when with texelFetch. */
+int render_reads_image(const render_ctx *r);
 
 /* Frees every GL resource (gl must be current); NULL does nothing. */
 void render_destroy(render_ctx *r);

@@ -8,9 +8,9 @@
 void main()
 {
     ivec2 base = ivec2(gl_FragCoord.xy) * 2;
-    bool on = surface_on(texelFetch(u_surface, base, 0).xy) ||
-              surface_on(texelFetch(u_surface, base + ivec2(1, 0), 0).xy) ||
-              surface_on(texelFetch(u_surface, base + ivec2(0, 1), 0).xy) ||
-              surface_on(texelFetch(u_surface, base + ivec2(1, 1), 0).xy);
+    bool on = surface_on(surface_at(base)) ||
+              surface_on(surface_at(base + ivec2(1, 0))) ||
+              surface_on(surface_at(base + ivec2(0, 1))) ||
+              surface_on(surface_at(base + ivec2(1, 1)));
     gl_FragDepth = on ? 0.0 : 1.0;
 }

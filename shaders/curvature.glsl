@@ -22,7 +22,7 @@ struct CurvTap { vec3 p; vec2 n; bool on; };
 
 CurvTap curv_tap(ivec2 q)
 {
-    uvec2 s = texelFetch(u_surface, q, 0).xy;
+    uvec2 s = surface_at(q);
     CurvTap t;
     t.p = surface_position(s, q);
     t.n = surface_normal_xy(s);

@@ -377,8 +377,8 @@ void main()
     ivec2 base = ivec2(gl_FragCoord.xy) * PS_AA;
     vec4 bg = vec4(u_background.rgb * u_background.a, u_background.a);
 #if PS_AA == 2
-    uvec2 s00 = texelFetch(u_surface, base, 0).xy, s10 = texelFetch(u_surface, base + ivec2(1, 0), 0).xy;
-    uvec2 s01 = texelFetch(u_surface, base + ivec2(0, 1), 0).xy, s11 = texelFetch(u_surface, base + ivec2(1, 1), 0).xy;
+    uvec2 s00 = surface_at(base), s10 = surface_at(base + ivec2(1, 0));
+    uvec2 s01 = surface_at(base + ivec2(0, 1)), s11 = surface_at(base + ivec2(1, 1));
     // the curvature of the four samples at once: they share most of their taps
 #if PS_F_MU || PS_F_CONCAVE
     vec4 kappa = curvature_quad(base, s00, s10, s01, s11);   // curvature.glsl
@@ -413,7 +413,7 @@ void main()
     o_color = u_premultiplied ? sum : straighten(sum);
 #endif
 #else
-    uvec2 sf = texelFetch(u_surface, base, 0).xy;
+    uvec2 sf = surface_at(base);
 #if PS_F_MU || PS_F_CONCAVE
     float kappa = curvature_at(base, sf);   // curvature.glsl
 #else

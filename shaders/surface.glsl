@@ -20,9 +20,22 @@ uvec2 surface_pack(float depth, vec3 n)
 
 // Read side: u_surface = the plane, u_unproject = (2 half_w / width, 2 half_h / height,
 // -half_w, -half_h) of the sample grid, u_ortho_surface = the camera is orthographic.
+// surface_at reads a texel: through an image (u_surface_image, an imageLoad) where
+// core/render.c defines PS_IMAGE 1 (GL 4.2 or ARB_shader_image_load_store), else with
+// texelFetch. The same bits either way; on llvmpipe an imageLoad costs less than a
+// texelFetch, which goes through the sampler's code (docs/PERFORMANCE.md, "Changes").
+#ifndef PS_IMAGE
+#define PS_IMAGE 0
+#endif
 uniform usampler2D u_surface;
 uniform vec4 u_unproject;
 uniform bool u_ortho_surface;
+#if PS_IMAGE
+layout(rg32ui) readonly uniform uimage2D u_surface_image;
+uvec2 surface_at(ivec2 q) { return imageLoad(u_surface_image, q).xy; }
+#else
+uvec2 surface_at(ivec2 q) { return texelFetch(u_surface, q, 0).xy; }
+#endif
 
 bool surface_on(uvec2 s) { return s.x != 0u; }
 

@@ -12,7 +12,10 @@
  * Each style is also rendered with the unspecialised shading program (every feature on,
  * the layers in a loop: render_options.unspecialised), which must give the same pixels
  * as the program specialised to the style (core/render.c): at most SPEC_MAX_DIFF per
- * channel. Specialising must only remove code that the style cannot reach. */
+ * channel. Specialising must only remove code that the style cannot reach. And each is
+ * rendered by a second context that reads the surface plane with texelFetch
+ * (render_desc.no_image_load) where the first reads it through an image (llvmpipe has
+ * image load/store): the same bytes. */
 #include "testutil.h"
 
 #include <dirent.h>
@@ -27,20 +30,33 @@
 
 #define SPEC_MAX_DIFF 1
 
-static gl_context *ctx;
-static render_ctx *rc;
+static gl_context *ctx, *ctx_fetch;
+static render_ctx *rc, *rc_fetch; /* rc_fetch: render_desc.no_image_load */
 
 static int setup(void **state)
 {
     (void)state;
     tu_open_renderer(GL_BACKEND_EGL, &ctx, &rc);
+    ps_error err = {0};
+    ctx_fetch = gl_backend_open(&(gl_backend_desc){.kind = GL_BACKEND_EGL}, &err);
+    if (!ctx_fetch) fail_msg("a second EGL context: %s", err.message);
+    rc_fetch = render_create(ctx_fetch, &(render_desc){.no_image_load = 1}, &err);
+    if (!rc_fetch) fail_msg("render_create (no_image_load): %s", err.message);
+    /* Mesa's llvmpipe (the machines the suite runs on) has image load/store: both paths run */
+    if (strstr(gl_backend_renderer(ctx), "llvmpipe") && !render_reads_image(rc))
+        fail_msg("llvmpipe: the default context does not read the surface plane through an image");
+    if (render_reads_image(rc_fetch)) fail_msg("render_desc.no_image_load: the context reads through an image");
+    if (!gl_backend_make_current(ctx)) fail_msg("cannot make the first context current");
     return 0;
 }
 
 static int teardown(void **state)
 {
     (void)state;
+    gl_backend_make_current(ctx);
     tu_close_renderer(ctx, rc);
+    gl_backend_make_current(ctx_fetch);
+    tu_close_renderer(ctx_fetch, rc_fetch);
     return 0;
 }
 
@@ -60,6 +76,12 @@ static int check_one(const char *json_path, const char *png_path, const char *la
     uint8_t *plain = NULL;
     if (render_frame(rc, &s, m, s.mesh, &(render_options){.unspecialised = 1}, &plain, NULL, &err) != PS_OK)
         fail_msg("%s (unspecialised): %s", json_path, err.message);
+    /* a thread draws with the context current on it */
+    uint8_t *fetched = NULL;
+    if (!gl_backend_make_current(ctx_fetch)) fail_msg("cannot make the second context current");
+    if (render_frame(rc_fetch, &s, m, s.mesh, NULL, &fetched, NULL, &err) != PS_OK)
+        fail_msg("%s (texelFetch): %s", json_path, err.message);
+    if (!gl_backend_make_current(ctx)) fail_msg("cannot make the first context current");
     mesh_free(m);
     size_t spec_differ = 0;
     int spec_max = 0;
@@ -69,6 +91,10 @@ static int check_one(const char *json_path, const char *png_path, const char *la
         if (d > spec_max) spec_max = d;
     }
     free(plain);
+    size_t fetch_differ = 0;
+    for (size_t i = 0; i < (size_t)s.width * (size_t)s.height * 4; i++) fetch_differ += px[i] != fetched[i];
+    free(fetched);
+    if (fetch_differ) fail_msg("%s: read with texelFetch, %zu values differ from the frame read through an image", label, fetch_differ);
     if (spec_max > SPEC_MAX_DIFF)
         fail_msg("%s: the specialised program differs from the unspecialised one by up to %d/255 (%zu values)", label,
                  spec_max, spec_differ);
