@@ -259,8 +259,9 @@ static bool shade_key_equal(const shade_key *a, const shade_key *b)
     return true;
 }
 
-/* Builds the shading program for key into sp (NULL defines for the unspecialised key: the
- * shader's own defaults, every feature on, the layers in a loop). */
+/* Builds the shading program for key into sp, prefix (render_ctx.read_prefix) first in its
+ * defines (NULL defines for the unspecialised key without a prefix: the shader's own
+ * defaults, every feature on, the layers in a loop). */
 static ps_code shade_build(GladGLContext *gl, const shade_key *key, const char *prefix, shade_prog *sp,
                            ps_error *err)
 {
@@ -1015,9 +1016,8 @@ static void bind_tex(GladGLContext *gl, int unit, GLenum target_, GLuint tex, GL
     gl->Uniform1i(loc, unit);
 }
 
-/* GL's rows run bottom to top; the image's top to bottom. */
-/* The surface plane as the input of a program that reads it (surface.glsl): its sampler
- * on unit 2, and where the context reads it through an image, image unit 0. */
+/* The surface plane as the input of the current program, which reads it (surface.glsl):
+ * its sampler on unit 2, and where the context reads it through an image, image unit 0. */
 static void bind_surface(render_ctx *r, GLint sampler_loc, GLint image_loc)
 {
     GladGLContext *gl = r->gl;
@@ -1027,6 +1027,7 @@ static void bind_surface(render_ctx *r, GLint sampler_loc, GLint image_loc)
     gl->Uniform1i(image_loc, 0);
 }
 
+/* GL's rows run bottom to top; the image's top to bottom. */
 static void flip_rows(uint8_t *px, int w, int h)
 {
     size_t row = (size_t)w * 4;
