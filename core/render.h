@@ -56,7 +56,7 @@ typedef struct render_desc {
                                  smaller frame replaces): what an idle context holds is
                                  bounded by this, not by the largest frame it ever drew */
     int no_image_load;        /* 1: the passes read the surface plane with texelFetch even
-                                 where the context has image load/store (GL 4.2); 0: through
+                                 where the context has ARB_shader_image_load_store; 0: through
                                  an image there, the same bits, faster on llvmpipe (tests
                                  compare the two) */
 } render_desc;

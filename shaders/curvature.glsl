@@ -90,10 +90,9 @@ float curvature_at(ivec2 c, uvec2 s)
 // to a + K + 1, each fetched and decoded once for both. curv_acc adds the tap at offset o
 // from a, q, to acc (a's sums in xy, b's in zw) in the order curvature_at adds them (k
 // increasing), 0 where curvature_at skips it (inside: q is within the frame); curv_fin
-// divides. The four pairs of a 2x2
-// block step through their taps in one loop (curvature_quad): four loops, one a pair,
-// cost 0.94x that per frame of the six-layer bunny at 256², antialias 2 (llvmpipe pays
-// per iteration).
+// divides. The four pairs of a 2x2 block step through their taps in one loop
+// (curvature_quad): llvmpipe pays per iteration, and one loop instead of one per pair
+// made the six-layer bunny's frame at 256², antialias 2, 0.95x as long.
 void curv_acc(ivec2 q, bool inside, int o, int taps, int comp, CurvTap ta, CurvTap tb, inout vec4 acc)
 {
     if (!inside) return;

@@ -21,7 +21,7 @@ uvec2 surface_pack(float depth, vec3 n)
 // Read side: u_surface = the plane, u_unproject = (2 half_w / width, 2 half_h / height,
 // -half_w, -half_h) of the sample grid, u_ortho_surface = the camera is orthographic.
 // surface_at reads a texel: through an image (u_surface_image, an imageLoad) where
-// core/render.c defines PS_IMAGE 1 (GL 4.2 or ARB_shader_image_load_store), else with
+// core/render.c defines PS_IMAGE 1 (the context lists ARB_shader_image_load_store), else with
 // texelFetch. The same bits either way; on llvmpipe an imageLoad costs less than a
 // texelFetch, which goes through the sampler's code (docs/PERFORMANCE.md, "Changes").
 #ifndef PS_IMAGE
