@@ -91,6 +91,10 @@ typedef struct shade_key {
     /* nl >= 0: where each layer's angle comes from (shade_layer's src): -1 its own, i its
      * own and kept, j < i layer j's, -2 none needed (its extent covers every angle) */
     signed char src[STYLE_MAX_LAYERS];
+    /* nl >= 0: where each layer's tanh(kappa chi) comes from (shade_layer's tsrc, for the
+     * enhancement and the concave ramp): -1 its own, i its own and kept, j < i layer j's
+     * (the same transition chi, neither mapped per pixel: the same bits) */
+    signed char tsrc[STYLE_MAX_LAYERS];
 } shade_key;
 
 /* One shading program and its uniform locations. */
@@ -255,7 +259,7 @@ static bool shade_key_equal(const shade_key *a, const shade_key *b)
         a->split != b->split)
         return false;
     for (int i = 0; i < a->nl; i++)
-        if (a->layer[i] != b->layer[i] || a->src[i] != b->src[i]) return false;
+        if (a->layer[i] != b->layer[i] || a->src[i] != b->src[i] || a->tsrc[i] != b->tsrc[i]) return false;
     return true;
 }
 
@@ -273,8 +277,8 @@ static ps_code shade_build(GladGLContext *gl, const shade_key *key, const char *
     if (key->nl >= 0) {
         n += snprintf(defs + n, sizeof defs - (size_t)n, "#define PS_UNROLLED %d\n#define PS_LAYERS", key->nl);
         for (int i = 0; i < key->nl; i++)
-            n += snprintf(defs + n, sizeof defs - (size_t)n, " shade_layer(%d, %u, %d, S, acc, iso_u);", i,
-                          key->layer[i], key->src[i]);
+            n += snprintf(defs + n, sizeof defs - (size_t)n, " shade_layer(%d, %u, %d, %d, S, acc, iso_u);", i,
+                          key->layer[i], key->src[i], key->tsrc[i]);
         n += snprintf(defs + n, sizeof defs - (size_t)n, "\n");
     }
     memset(sp, 0, sizeof *sp);
@@ -960,6 +964,20 @@ static int pack_layers(render_ctx *r, const style *s, const camera *cam, float *
             }
         }
         key->src[n] = src;
+        /* tanh(kappa chi), read by the enhancement and the concave ramp: computed once for
+         * the layers of the same transition, none of them mapped per pixel (the six-layer
+         * benchmark's four enhanced layers need one) */
+        signed char tsrc = -1;
+        if ((f & (SF_MU | SF_CONCAVE)) && !(f & SF_MAPS))
+            for (int m = 0; m < n && tsrc == -1; m++) {
+                const float *bm = block + LAYER_FLOATS * m;
+                if (!(key->layer[m] & (SF_MU | SF_CONCAVE)) || (key->layer[m] & SF_MAPS) ||
+                    (key->tsrc[m] != -1 && key->tsrc[m] != m) || memcmp(bm + 6, b + 6, sizeof *b) != 0)
+                    continue;
+                key->tsrc[m] = (signed char)m;
+                tsrc = (signed char)m;
+            }
+        key->tsrc[n] = tsrc;
         key->layer[n] = f | (*iso == n ? SF_ISO : 0);
         all |= f;
         n++;

@@ -201,14 +201,18 @@ struct Sample { vec3 pos; vec3 n; vec3 v; vec4 tm; vec2 uv; float kappa; vec3 t_
 // The angle between a layer's shading direction d and its light, kept by the layer that
 // computes it for the later layers of the same direction and light (src below).
 float ps_theta[8];
+// tanh(kappa chi) likewise (tsrc below): the layers of the same transition chi share it.
+float ps_tanh[8];
 
 // Layer i (packed index) evaluated at the sample and composited over acc. src, a constant
 // at every call (core/render.c, shade_key.src): -1 the layer computes its angle, i it
 // also keeps it for later layers, j < i it takes layer j's (the same specularity and
 // light, neither mapped nor anisotropic: the same d and l, so the same bits), -2 its
 // extent covers every angle (tau >= pi whatever the curvature: u = 0 at every sample,
-// which the general path computes too).
-void shade_layer(int i, int F, int src, Sample S, inout vec4 acc, inout float iso_u)
+// which the general path computes too). tsrc, a constant too: where the layer's
+// tanh(kappa chi) comes from, as src for the angle (-1 its own, i its own and kept, j < i
+// layer j's: the same chi, neither mapped per pixel).
+void shade_layer(int i, int F, int src, int tsrc, Sample S, inout vec4 acc, inout float iso_u)
 {
     Layer L = u_layers[i];
     vec3 pos = S.pos, n = S.n, v = S.v;
@@ -224,6 +228,11 @@ void shade_layer(int i, int F, int src, Sample S, inout vec4 acc, inout float is
         mu = param(L, 5, mu, pos, S.uv);
         chi = param(L, 6, chi, pos, S.uv);
         opacity = clamp(param(L, 7, opacity, pos, S.uv), 0.0, 1.0);
+    }
+    float th = 0.0;  // tanh(kappa chi), where the enhancement or the concave ramp reads it
+    if (HAS(F_MU) || HAS(F_CONCAVE)) {
+        th = tsrc >= 0 && tsrc < i ? ps_tanh[tsrc] : tanh(S.kappa * chi);
+        if (tsrc == i) ps_tanh[i] = th;
     }
     vec3 l = HAS(F_POINT) && L.light.w > 0.5 ? normalize(L.light.xyz - pos) : normalize(L.light.xyz);
     float theta = 0.0, u = 0.0, u_raw = 0.0;
@@ -251,7 +260,7 @@ void shade_layer(int i, int F, int src, Sample S, inout vec4 acc, inout float is
     }
     if (src != -2) {
         float tau = tau0;
-        if (HAS(F_MU)) tau += mu != 0.0 ? mu * tanh(S.kappa * chi) : 0.0;
+        if (HAS(F_MU)) tau += mu != 0.0 ? mu * th : 0.0;
         u_raw = theta - tau;
         if (HAS(F_ISO) && i == u_iso) iso_u = u_raw;
         u = clamp(u_raw, 0.0, PI);
@@ -276,7 +285,7 @@ void shade_layer(int i, int F, int src, Sample S, inout vec4 acc, inout float is
         vec3 rc = vec3((u / PI) * (255.0 / 256.0) + 0.5 / 256.0, 0.5, float(2 * i));
         K = texture(u_ramps, rc);
         if (HAS(F_CONCAVE) && L.fc.z > 1.5) {  // concave ramp: w = 1 convex (main ramp), 0 concave
-            float w = 0.5 * (1.0 + tanh(S.kappa * chi));
+            float w = 0.5 * (1.0 + th);
             K = mix(texture(u_ramps, rc + vec3(0.0, 0.0, 1.0)), K, w);
         }
         if (HAS(F_CMAP) && L.fc.z > 0.5 && L.fc.z <= 1.5) {  // colours mapped per pixel: the two ends' ramps
@@ -326,7 +335,7 @@ void shade_sample(ivec2 c, uvec2 sf, float kappa, inout vec4 acc, inout float is
     // core/render.c: PS_UNROLLED is the number of layers, PS_LAYERS the calls with each one's bits
     PS_LAYERS
 #else
-    for (int i = 0; i < u_nlayers; i++) shade_layer(i, PS_FEATURES, -1, S, acc, iso_u);
+    for (int i = 0; i < u_nlayers; i++) shade_layer(i, PS_FEATURES, -1, -1, S, acc, iso_u);
 #endif
 }
 
