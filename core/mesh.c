@@ -659,6 +659,7 @@ static mesh *mesh_from_scene(const struct aiScene *scene, const mesh_limits *lim
         mesh_free(m);
         return NULL;
     }
+    m->closed = mesh_closed(m);
     return m;
 }
 

@@ -11,7 +11,8 @@
  * "builtin:knot") are generated in code with analytic normals, fit in the unit bounding
  * sphere centred at the origin, and are fine enough that shading shows no facets at 1024².
  *
- * Does: build, import, check, free meshes. Does NOT: touch GL, decide which files a
+ * Does: build, import, check, free meshes; tell whether one is closed (mesh_closed). Does
+ * NOT: touch GL, decide which files a
  * server may read (callers pass a path or bytes they already trust), or cache.
  */
 #ifndef PS_MESH_H
@@ -34,6 +35,8 @@ typedef struct mesh {
     float bounds_min[3], bounds_max[3];
     float center[3];    /* centre of the bounding sphere used for framing */
     float radius;       /* radius of that sphere (> 0) */
+    bool closed;        /* mesh_closed(), as the importers and mesh_builtin set it (once per
+                           mesh: it costs a pass over it); false where nobody did */
 } mesh;
 
 /* Limits on what an import may produce; zero fields mean the defaults given. */
@@ -69,6 +72,16 @@ ps_code mesh_check(const mesh *m, const mesh_limits *limits, ps_error *err);
 
 /* Recomputes bounds, center and radius from the positions. */
 void mesh_compute_bounds(mesh *m);
+
+/* Whether the mesh is a closed surface facing outward: with its vertices welded at equal
+ * positions, every edge of a triangle with area is wound by exactly two triangles in
+ * opposite directions, and every connected piece encloses a positive volume (its
+ * triangles counter-clockwise seen from outside). Then from any eye outside its bounding
+ * sphere no back face is visible (the renderer culls them). False for anything else
+ * (holes, non-manifold or inconsistent edges, inside-out or flat pieces) and when
+ * memory runs out. Costs a pass over the mesh (core/mesh_topology.c: 0.1-0.3 s for 1-2M
+ * triangles); the importers and mesh_builtin store it in mesh.closed. */
+bool mesh_closed(const mesh *m);
 
 /* Size in bytes of the mesh's arrays (for cache accounting). */
 size_t mesh_bytes(const mesh *m);

@@ -242,8 +242,13 @@ static void mesh_knot_fn(const void *ctx, double u, double v, mesh_sample *s)
  * Sampling a surface into a mesh
  * ------------------------------------------------------------------------------------- */
 
-/* u is sampled at i / nu exactly (surfaces with per-column data rely on it). */
-static mesh *mesh_grid(uint32_t nu, uint32_t nv, bool poles, mesh_surface_fn fn, const void *ctx, ps_error *err)
+/* u is sampled at i / nu exactly (surfaces with per-column data rely on it). Every surface
+ * is periodic in u, and those without poles (wrap_v) in v too: the seam column (row) gets
+ * the first one's positions, the same point in the same bits where the parametrisation
+ * gave it back only up to rounding (sin(2 pi) is not 0), so that the mesh is closed
+ * (mesh_closed, which welds equal positions) and the renderer may cull its back faces. */
+static mesh *mesh_grid(uint32_t nu, uint32_t nv, bool poles, bool wrap_v, mesh_surface_fn fn, const void *ctx,
+                       ps_error *err)
 {
     uint32_t cols = nu + 1, rows = nv + 1;
     uint32_t nvert = cols * rows, ntri = 2 * nu * nv - (poles ? 2 * nu : 0);
@@ -272,6 +277,10 @@ static mesh *mesh_grid(uint32_t nu, uint32_t nv, bool poles, mesh_surface_fn fn,
             m->uvs[2 * at] = (float)u;
             m->uvs[2 * at + 1] = (float)v;
         }
+    for (uint32_t j = 0; j < rows; j++)
+        memcpy(m->positions + 3 * ((size_t)j * cols + nu), m->positions + 3 * (size_t)j * cols, 3 * sizeof(float));
+    if (wrap_v)
+        memcpy(m->positions + 3 * (size_t)nv * cols, m->positions, 3 * (size_t)cols * sizeof(float));
     uint32_t *I = m->indices;
     for (uint32_t j = 0; j < nv; j++)
         for (uint32_t i = 0; i < nu; i++) {
@@ -306,13 +315,13 @@ mesh *mesh_builtin(const char *name, int subdivision, ps_error *err)
     static const struct {
         const char *name;
         uint32_t nu, nv;
-        bool poles;
+        bool poles, wrap_v;
         mesh_surface_fn fn;
     } table[] = {
-        {"sphere", 256, 128, true, mesh_sphere_fn},
-        {"torus", 256, 128, false, mesh_torus_fn},
-        {"blob", 256, 128, true, mesh_blob_fn},
-        {"knot", 1024, 64, false, mesh_knot_fn},
+        {"sphere", 256, 128, true, false, mesh_sphere_fn},
+        {"torus", 256, 128, false, true, mesh_torus_fn},
+        {"blob", 256, 128, true, false, mesh_blob_fn},
+        {"knot", 1024, 64, false, true, mesh_knot_fn},
     };
     for (size_t i = 0; name && i < sizeof table / sizeof table[0]; i++) {
         if (strcmp(name, table[i].name) != 0) continue;
@@ -331,9 +340,12 @@ mesh *mesh_builtin(const char *name, int subdivision, ps_error *err)
             }
             ctx = &knot;
         }
-        mesh *m = mesh_grid(nu, nv, table[i].poles, table[i].fn, ctx, err);
+        mesh *m = mesh_grid(nu, nv, table[i].poles, table[i].wrap_v, table[i].fn, ctx, err);
         free(knot.theta);
-        if (m) mesh_fit_unit(m);
+        if (m) {
+            mesh_fit_unit(m);
+            m->closed = mesh_closed(m); /* true of all four (the seams repeat their positions) */
+        }
         return m;
     }
     ps_error_set(err, PS_ERR_NOT_FOUND, NULL, "unknown built-in mesh \"%.60s\" (known: sphere, torus, blob, knot)",

@@ -111,6 +111,7 @@ typedef struct gpu_mesh {
     char *key;
     GLuint vao, vbo[4], ibo;
     GLsizei count;
+    int closed; /* mesh.closed: its back faces are never seen from outside its bounding sphere */
     size_t bytes;
     unsigned long long last_used;
 } gpu_mesh;
@@ -680,6 +681,7 @@ static ps_code upload(render_ctx *r, const mesh *m, gpu_mesh *g, ps_error *err)
     gl->BufferData(GL_ELEMENT_ARRAY_BUFFER, (GLsizeiptr)((size_t)m->ntriangles * 12), m->indices, GL_STATIC_DRAW);
     gl->BindVertexArray(0);
     g->count = (GLsizei)(m->ntriangles * 3);
+    g->closed = m->closed;
     if (gl->GetError() != GL_NO_ERROR) {
         free_gpu_mesh(gl, g);
         memset(g, 0, sizeof *g);
@@ -1331,6 +1333,15 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
     camera_make(&cd, &cam);
     resolve_frame_constants(s, &cam, m->center);
 
+    /* Back faces culled where none can be seen: a closed mesh facing outward, the eye
+     * outside its bounding sphere (camera_make keeps it there) and the near plane in front
+     * of the sphere, so that no ray starts inside the mesh (core/mesh_topology.c). On
+     * llvmpipe they cost as much as the front faces in the geometry pass. */
+    float dx = cam.eye[0] - m->center[0], dy = cam.eye[1] - m->center[1], dz = cam.eye[2] - m->center[2];
+    float dist = sqrtf(dx * dx + dy * dy + dz * dz);
+    const int cull = g->closed && !(opts && opts->keep_back_faces) && cam.near_z < dist - m->radius;
+    tm.culled = cull;
+
     /* the surface plane's sample centre -> view-space x, y (shaders/surface.glsl) */
     const float unproject[4] = {2 * cam.half_w / (float)w, 2 * cam.half_h / (float)h, -cam.half_w, -cam.half_h};
 
@@ -1340,7 +1351,9 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
     gl->DepthFunc(GL_LESS);
     gl->DepthMask(GL_TRUE);
     gl->DepthRange(0.0, 1.0);
-    gl->Disable(GL_CULL_FACE);
+    gl->Disable(GL_CULL_FACE); /* enabled around the geometry's draw where cull says */
+    gl->CullFace(GL_BACK);
+    gl->FrontFace(GL_CCW);
     double t1 = now_ms();
     /* The output holds straight alpha (transparent black where the background's alpha is
      * 0); a target that the resolve pass filters holds premultiplied colour. */
@@ -1364,11 +1377,13 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         clear_region(gl, w, h);
         gl->Clear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
         gl->Disable(GL_SCISSOR_TEST);
+        if (cull) gl->Enable(GL_CULL_FACE);
         gl->UseProgram(r->prog_flat);
         gl->UniformMatrix4fv(r->loc.f_view, 1, GL_FALSE, cam.view);
         gl->UniformMatrix4fv(r->loc.f_proj, 1, GL_FALSE, cam.proj);
         gl->BindVertexArray(g->vao);
         gl->DrawElements(GL_TRIANGLES, g->count, GL_UNSIGNED_INT, NULL);
+        gl->Disable(GL_CULL_FACE);
         if (timing) wait_idle(r);
         tm.geometry_ms = now_ms() - t1;
     } else {
@@ -1427,6 +1442,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         gl->ClearBufferfv(GL_DEPTH, 0, &one);
         gl->Disable(GL_SCISSOR_TEST);
         const int gi = ((features & SF_ANISO) ? GEOM_TANGENT : 0) | ((features & SF_MASK) ? GEOM_UV : 0);
+        if (cull) gl->Enable(GL_CULL_FACE);
         gl->UseProgram(r->prog_geom[gi]);
         gl->UniformMatrix4fv(r->loc.g_view[gi], 1, GL_FALSE, cam.view);
         gl->UniformMatrix4fv(r->loc.g_proj[gi], 1, GL_FALSE, cam.proj);
@@ -1435,6 +1451,7 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         if (timing) wait_idle(r);
         double t2 = now_ms();
         tm.geometry_ms = t2 - t1;
+        gl->Disable(GL_CULL_FACE);
         gl->BindVertexArray(r->empty_vao);
         /* The shading pass: an invocation per 2x2 block of samples (at antialias 2 the
          * output pixel itself; at 4, a texel of a premultiplied target at half the sample
@@ -1506,8 +1523,6 @@ static ps_code frame(render_ctx *r, style *s, const mesh *m, const char *mesh_ke
         inv_view[3] = inv_view[7] = inv_view[11] = 0;
         inv_view[12] = cam.eye[0], inv_view[13] = cam.eye[1], inv_view[14] = cam.eye[2], inv_view[15] = 1;
         gl->UniformMatrix4fv(sp->inv_view, 1, GL_FALSE, inv_view);
-        float dx = cam.eye[0] - m->center[0], dy = cam.eye[1] - m->center[1], dz = cam.eye[2] - m->center[2];
-        float dist = sqrtf(dx * dx + dy * dy + dz * dz);
         gl->Uniform2f(sp->depth, dist - m->radius, 2 * m->radius);
         float hspan = m->bounds_max[1] - m->bounds_min[1];
         gl->Uniform2f(sp->height, m->bounds_min[1], hspan > 0 ? hspan : 1);

@@ -7,7 +7,9 @@
  *   1. geometry pass: depth and normal into the G-buffer's surface plane, 8 bytes a
  *      sample (shaders/surface.glsl: the view-space position is rebuilt from the depth),
  *      tangents and UVs only where a layer reads them (at width*antialias x
- *      height*antialias);
+ *      height*antialias); the front faces alone where the mesh is closed (mesh_closed:
+ *      then no back face can be seen from the camera, which stays outside the bounding
+ *      sphere), both sides of every triangle otherwise;
  *   2. shading pass: one full-screen draw evaluating every enabled layer per sample
  *      (u, I(u), K(u), anisotropy, tau~) and compositing them over the background, with
  *      the view-centered mean curvature kappa from the screen-space normals around the
@@ -74,6 +76,7 @@ typedef struct render_timing {
                                   warm-up frames since the frame before */
     int trimmed;               /* render_trim calls that shrank a large frame's targets
                                   since the frame before */
+    int culled;                /* 1 when the back faces were culled (a closed mesh) */
 } render_timing;
 
 /* A decoded mask image (greyscale in the red channel), borrowed for one frame. */
@@ -92,6 +95,9 @@ typedef struct render_options {
     int unspecialised;         /* 1: shade with the program built for every feature, its
                                   layers in a loop, instead of the one specialised to the
                                   style (the same pixels: what tests compare against) */
+    int keep_back_faces;       /* 1: draw the back faces of a closed mesh too, which the
+                                  frame culls otherwise (the same pixels: what tests
+                                  compare against) */
 } render_options;
 
 /* Creates the per-context resources on gl (which must be current on this thread):

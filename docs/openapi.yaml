@@ -65,7 +65,7 @@ paths:
         The body is a style document. The image format is `?format=` (png, jpeg, tiff, exr),
         else the best of the `Accept` header, else PNG. Responses carry `ETag` (the sha256
         of the canonical style, the mesh's content id and the format), `Cache-Control`,
-        `Server-Timing` (queue, mesh, render, readback, encode; or cache) and `X-Cache`
+        `Server-Timing` (queue, mesh, render, readback, encode, faces; or cache) and `X-Cache`
         (hit or miss). `If-None-Match` with the ETag gives 304.
       parameters:
         - $ref: "#/components/parameters/format"

@@ -554,8 +554,10 @@ static void render_done(pool_job *job)
         http_reply_ps_error(r, &job->err);
     } else {
         char timing[256];
-        snprintf(timing, sizeof timing, "queue;dur=%.2f, mesh;dur=%.2f, render;dur=%.2f, readback;dur=%.2f, encode;dur=%.2f",
-                 job->queue_ms, job->mesh_ms, job->render_ms, job->readback_ms, job->encode_ms);
+        snprintf(timing, sizeof timing,
+                 "queue;dur=%.2f, mesh;dur=%.2f, render;dur=%.2f, readback;dur=%.2f, encode;dur=%.2f, faces;desc=\"%s\"",
+                 job->queue_ms, job->mesh_ms, job->render_ms, job->readback_ms, job->encode_ms,
+                 job->culled ? "front" : "both");
         cache_put(a->cache, rr->etag, job->data, job->len, rr->mime);
         add_render_headers(a, r, rr->etag);
         http_add_header(r, "Server-Timing", timing);

@@ -546,10 +546,12 @@ int cli_bench(int argc, char **argv)
                gl_backend_name(gl), gl_backend_renderer(gl), gl_backend_version(gl));
         printf("# lp_num_threads\t%s\n", lp ? lp : "default");
         printf("triangles\t%u\nvertices\t%u\nwidth\t%d\nheight\t%d\nantialias\t%d\nlayers\t%d\nenabled_layers\t%d\n"
-               "cpus\t%ld\nruns\t%d\n", ntri, nvert, s->width, s->height, s->antialias, s->nlayers, enabled, cpus, runs);
+               "cpus\t%ld\nruns\t%d\nculled\t%d\n", ntri, nvert, s->width, s->height, s->antialias, s->nlayers, enabled, cpus,
+               runs, first.culled);
     } else {
-        printf("primshade bench: %s on %s (%u triangles, %u vertices), %dx%d, antialias %d, %d layers (%d enabled)\n",
-               in, key, ntri, nvert, s->width, s->height, s->antialias, s->nlayers, enabled);
+        printf("primshade bench: %s on %s (%u triangles, %u vertices, %s), %dx%d, antialias %d, %d layers (%d enabled)\n",
+               in, key, ntri, nvert, first.culled ? "closed: back faces culled" : "back faces drawn", s->width, s->height,
+               s->antialias, s->nlayers, enabled);
         printf("backend %s, renderer \"%s\", GL %s, LP_NUM_THREADS %s, %ld CPUs online, %d runs after %d warm-up\n",
                gl_backend_name(gl), gl_backend_renderer(gl), gl_backend_version(gl), lp ? lp : "unset (Mesa default)",
                cpus, runs, BENCH_WARMUP);

@@ -299,6 +299,7 @@ static void *worker_main(void *arg)
                     job->style.time = job->t0 + (float)f * job->dt;
                     rc = draw(&rd, &job->style, m, job->mesh_key, &ro, &job->frame_pixels[f], &ft, &job->err);
                     timing.readback_ms += ft.readback_ms;
+                    timing.culled = f == 0 ? ft.culled : timing.culled && ft.culled;
                     timing.deferred += ft.deferred;
                     timing.prepared += ft.prepared;
                     timing.trimmed += ft.trimmed;
@@ -309,6 +310,7 @@ static void *worker_main(void *arg)
             maskref_free(&masks);
             meshcache_release(p->desc.meshes, m);
             job->readback_ms = timing.readback_ms;
+            job->culled = timing.culled;
             job->render_ms = now_ms() - t1 - timing.readback_ms;
             if (rc == PS_OK && p->desc.fail_gl_every > 0 && ++w->since_fault >= (unsigned)p->desc.fail_gl_every) {
                 w->since_fault = 0;

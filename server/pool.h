@@ -58,6 +58,7 @@ struct pool_job {
     uint8_t *data;                /* the encoded image (malloc'd) */
     size_t len;
     double queue_ms, mesh_ms, render_ms, readback_ms, encode_ms;
+    int culled;                   /* 1: the back faces were culled in every frame (a closed mesh) */
     int worker;                   /* which worker rendered it */
     /* private */
     double t_submit;

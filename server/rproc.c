@@ -173,6 +173,7 @@ ps_code rproc_frame(rproc *rp, const style *s, const mesh *m, const char *mesh_k
     memcpy(f->bounds_max, m->bounds_max, sizeof f->bounds_max);
     memcpy(f->center, m->center, sizeof f->center);
     f->radius = m->radius;
+    f->closed = m->closed;
     f->floor = opts && opts->floor;
     uint64_t len = sizeof *f;
     int nmasks = opts && opts->masks ? opts->nmasks : 0;

@@ -69,6 +69,7 @@ static int child_frame(int fd, render_ctx *r, rp_frame *f, uint64_t len)
     memcpy(m.bounds_max, f->bounds_max, sizeof m.bounds_max);
     memcpy(m.center, f->center, sizeof m.center);
     m.radius = f->radius;
+    m.closed = f->closed != 0;
     if (!key || !render_mesh_resident(r, key)) {
         if (send_head(fd, RP_NEED_MESH, 0, 0) || child_read_mesh(fd, f, &m)) goto out;
     }

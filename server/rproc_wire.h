@@ -28,7 +28,7 @@
 #define RP_MAGIC 0x50525350u /* "PSRP" */
 /* Bumped whenever the wire changes; the token (rp_token) also carries the structures'
  * sizes, so a child from another build exits RP_EXIT_WIRE without a word. */
-#define RP_VERSION 1
+#define RP_VERSION 2
 #define RP_EXIT_WIRE 86
 #define RP_FD 3
 #define RP_MAX_SIDE 65536
@@ -55,6 +55,7 @@ typedef struct rp_frame {
     char mesh_key[256];
     uint32_t nvertices, ntriangles, has_uvs, has_tangents;
     float bounds_min[3], bounds_max[3], center[3], radius;
+    uint32_t closed; /* mesh.closed */
     int32_t floor, nmasks;
     rp_mask masks[STYLE_MAX_MASKS];
 } rp_frame;

@@ -30,7 +30,7 @@
  * a token (wire_token: this and the structures' sizes) to the child, which refuses one not its
  * own with EXIT_WIRE and writes nothing: an importer binary from another build (installed
  * beside a daemon that is still running, say) is never trusted to speak this format. */
-#define WIRE_VERSION 2
+#define WIRE_VERSION 3
 #define EXIT_WIRE 86
 
 /* AddressSanitizer reserves terabytes of address space for its shadow memory, so a
@@ -50,6 +50,7 @@ typedef struct wire_head {
 typedef struct wire_mesh {
     uint32_t nvertices, ntriangles, has_uvs, has_tangents;
     float bounds_min[3], bounds_max[3], center[3], radius;
+    uint32_t closed;
 } wire_mesh;
 
 extern char **environ;
@@ -236,7 +237,7 @@ int sandbox_child_main(int argc, char **argv)
         if (write_all(out, err.message, sizeof err.message) || write_all(out, err.path, sizeof err.path)) return 1;
         return 0;
     }
-    wire_mesh w = {m->nvertices, m->ntriangles, m->uvs != NULL, m->tangents != NULL, {0}, {0}, {0}, m->radius};
+    wire_mesh w = {m->nvertices, m->ntriangles, m->uvs != NULL, m->tangents != NULL, {0}, {0}, {0}, m->radius, m->closed};
     memcpy(w.bounds_min, m->bounds_min, sizeof w.bounds_min);
     memcpy(w.bounds_max, m->bounds_max, sizeof w.bounds_max);
     memcpy(w.center, m->center, sizeof w.center);
@@ -399,6 +400,7 @@ static mesh *import_with(const char *exe, int use_helper, const char *path, cons
             memcpy(m->bounds_max, w.bounds_max, sizeof m->bounds_max);
             memcpy(m->center, w.center, sizeof m->center);
             m->radius = w.radius;
+            m->closed = w.closed != 0;
             m->positions = read_floats(fd, nv * 3, deadline, &r);
             if (r == 0) m->normals = read_floats(fd, nv * 3, deadline, &r);
             if (r == 0 && w.has_uvs) m->uvs = read_floats(fd, nv * 2, deadline, &r);

@@ -7,8 +7,8 @@ import sys
 import unittest
 
 sys.path.insert(0, os.path.dirname(__file__))
-from psdaemon import (Daemon, b64url, cli_render, cli_validate, decode_png, obj_tetrahedron, scratch_dir,  # noqa: E402
-                      sha256_hex, small_style, SOURCE_DIR)
+from psdaemon import (Daemon, b64url, cli_render, cli_validate, decode_png, obj_grid, obj_tetrahedron,  # noqa: E402
+                      scratch_dir, sha256_hex, small_style, SOURCE_DIR)
 
 
 class Endpoints(unittest.TestCase):
@@ -17,6 +17,8 @@ class Endpoints(unittest.TestCase):
         cls.lib = scratch_dir("library")
         with open(os.path.join(cls.lib, "tetra.obj"), "wb") as f:
             f.write(obj_tetrahedron())
+        with open(os.path.join(cls.lib, "grid.obj"), "wb") as f:
+            f.write(obj_grid(8))
         with open(os.path.join(cls.lib, "notes.txt"), "w") as f:
             f.write("not a mesh: not listed\n")
         cls.web = scratch_dir("web")
@@ -116,6 +118,17 @@ class Endpoints(unittest.TestCase):
         for name in ("sphere", "torus", "blob", "knot"):
             style = small_style(mesh="builtin:" + name, width=64, height=48)
             self.assert_png_matches_cli(self.d.render(style), style)
+
+    def test_faces_culled_on_closed_meshes(self):
+        # Closed meshes (the built-ins, the tetrahedron: imported in the sandboxed child,
+        # drawn in a render process) lose their back faces; an open grid keeps both sides;
+        # the pixels are the CLI's either way.
+        cases = [("builtin:sphere", "front"), ("tetra.obj", "front"), ("grid.obj", "both")]
+        for mesh, faces in cases:
+            style = small_style(mesh=mesh, width=64, height=48)
+            r = self.d.render(style)
+            self.assert_png_matches_cli(r, style, mesh_dir=self.lib)
+            self.assertIn('faces;desc="%s"' % faces, r.header("server-timing"), mesh)
 
     def test_render_other_formats(self):
         style = small_style(width=40, height=30)

@@ -3,7 +3,9 @@
  * Back light on a closed mesh: near the silhouette the front and back surfaces meet at
  * almost the same depth; a back face that wins a sample there shades with its flipped
  * normal and lights a stray sample on the dark side (seen at pixel (19, 275) of this very
- * view before back faces got a depth bias).
+ * view before back faces got a depth bias). Built-in meshes are closed, so a frame culls
+ * their back faces: the view is drawn both ways, and with render_options.keep_back_faces
+ * the bias is what keeps the dark side dark.
  *
  * A mask on a context's first frame: creating the mask texture once bound it on the
  * active unit, displacing the UV buffer, so the first frame sampled the mask at constant
@@ -26,7 +28,8 @@ static void test_back_light_silhouette(void **state)
     render_ctx *r;
     tu_open_renderer(GL_BACKEND_EGL, &ctx, &r);
     const char *meshes[] = {"sphere", "blob"};
-    for (int k = 0; k < 2; k++) {
+    for (int pass = 0; pass < 4; pass++) {
+        int k = pass / 2, keep = pass % 2;
         char json[512];
         snprintf(json, sizeof json,
                  "{\"mesh\": \"builtin:%s\", \"width\": 384, \"height\": 384, \"background\": \"#000000\","
@@ -37,13 +40,17 @@ static void test_back_light_silhouette(void **state)
         assert_int_equal(style_parse(json, strlen(json), NULL, s, &err), PS_OK);
         mesh *m = mesh_builtin(meshes[k], 0, &err);
         uint8_t *px = NULL;
-        assert_int_equal(render_frame(r, s, m, s->mesh, NULL, &px, NULL, &err), PS_OK);
+        render_timing tm = {0};
+        assert_int_equal(render_frame(r, s, m, s->mesh, &(render_options){.keep_back_faces = keep}, &px, &tm, &err),
+                         PS_OK);
+        assert_int_equal(tm.culled, !keep);
         /* The light comes from the right and behind: the left third of the image is the
          * dark side, silhouette included, and must have no lit sample at all. */
         int stray = 0;
         for (int y = 0; y < 384; y++)
             for (int x = 0; x < 128; x++) stray += px[4 * (y * 384 + x)] > 8;
-        print_message("  %s: %d stray lit pixels on the dark side\n", meshes[k], stray);
+        print_message("  %s, back faces %s: %d stray lit pixels on the dark side\n", meshes[k], keep ? "drawn" : "culled",
+                      stray);
         assert_int_equal(stray, 0);
         /* and the lit side is lit */
         int lit = 0;

@@ -15,7 +15,9 @@
  * channel. Specialising must only remove code that the style cannot reach. And each is
  * rendered by a second context that reads the surface plane with texelFetch
  * (render_desc.no_image_load) where the first reads it through an image (llvmpipe has
- * image load/store): the same bytes. */
+ * image load/store): the same bytes. The built-in meshes are closed, so a frame culls
+ * their back faces (mesh_closed): each style is drawn with them too
+ * (render_options.keep_back_faces), and must give the same bytes. */
 #include "testutil.h"
 
 #include <dirent.h>
@@ -72,7 +74,25 @@ static int check_one(const char *json_path, const char *png_path, const char *la
     mesh *m = mesh_builtin(s.mesh + 8, 0, &err);
     if (strncmp(s.mesh, "builtin:", 8) != 0 || !m) fail_msg("%s: golden styles use built-in meshes", json_path);
     uint8_t *px = NULL;
-    if (render_frame(rc, &s, m, s.mesh, NULL, &px, NULL, &err) != PS_OK) fail_msg("%s: %s", json_path, err.message);
+    render_timing tm = {0};
+    if (render_frame(rc, &s, m, s.mesh, NULL, &px, &tm, &err) != PS_OK) fail_msg("%s: %s", json_path, err.message);
+    /* the built-in meshes are closed: their back faces are culled, and drawing them too
+     * must not change a byte */
+    if (!tm.culled) fail_msg("%s: the built-in mesh's back faces were not culled", label);
+    uint8_t *both = NULL;
+    if (render_frame(rc, &s, m, s.mesh, &(render_options){.keep_back_faces = 1}, &both, &tm, &err) != PS_OK)
+        fail_msg("%s (back faces drawn): %s", json_path, err.message);
+    if (tm.culled) fail_msg("%s: render_options.keep_back_faces: the back faces were culled", label);
+    size_t cull_differ = 0;
+    int cull_max = 0;
+    for (size_t i = 0; i < (size_t)s.width * (size_t)s.height * 4; i++) {
+        int d = abs((int)px[i] - (int)both[i]);
+        cull_differ += d != 0;
+        if (d > cull_max) cull_max = d;
+    }
+    free(both);
+    if (cull_differ)
+        fail_msg("%s: with the back faces drawn too, %zu values differ, by up to %d/255", label, cull_differ, cull_max);
     uint8_t *plain = NULL;
     if (render_frame(rc, &s, m, s.mesh, &(render_options){.unspecialised = 1}, &plain, NULL, &err) != PS_OK)
         fail_msg("%s (unspecialised): %s", json_path, err.message);

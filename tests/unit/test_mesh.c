@@ -547,6 +547,168 @@ static void test_repair(void **state)
     mesh_free(m);
 }
 
+/* ---------------------------------------------------------------------------------------
+ * Closed surfaces (mesh_closed)
+ * ------------------------------------------------------------------------------------- */
+
+/* A mesh of the given positions and triangles (normals +z: mesh_closed reads neither
+ * normals nor UVs). */
+static mesh *make_soup(const float *p, uint32_t nv, const uint32_t *idx, uint32_t nt)
+{
+    mesh *m = mesh_alloc(nv, nt, false, false);
+    assert_non_null(m);
+    memcpy(m->positions, p, (size_t)nv * 3 * sizeof *p);
+    memcpy(m->indices, idx, (size_t)nt * 3 * sizeof *idx);
+    for (uint32_t i = 0; i < nv; i++) m->normals[3 * i + 2] = 1;
+    mesh_compute_bounds(m);
+    return m;
+}
+
+/* The cube [lo, lo + size]^3: 8 corners (24 with split, 4 per face: the same positions
+ * over again, as importers leave them at creases), 12 triangles, each wound so that its
+ * normal (p1 - p0) x (p2 - p0) points away from the cube's centre, checked here from the
+ * geometry. Appended at *np, *nt. */
+static void add_cube(float *p, uint32_t *np, uint32_t *idx, uint32_t *nt, float lo, float size, int split)
+{
+    const int face[6][4] = {{0, 1, 3, 2}, {4, 6, 7, 5}, {0, 4, 5, 1}, {2, 3, 7, 6}, {0, 2, 6, 4}, {1, 5, 7, 3}};
+    uint32_t base = *np;
+    if (!split)
+        for (int c = 0; c < 8; c++, (*np)++)
+            for (int k = 0; k < 3; k++) p[3 * *np + k] = lo + size * (float)((c >> k) & 1);
+    for (int f = 0; f < 6; f++) {
+        uint32_t v[4];
+        for (int j = 0; j < 4; j++) {
+            if (split) {
+                for (int k = 0; k < 3; k++) p[3 * *np + k] = lo + size * (float)((face[f][j] >> k) & 1);
+                v[j] = (*np)++;
+            } else {
+                v[j] = base + (uint32_t)face[f][j];
+            }
+        }
+        const uint32_t tri[2][3] = {{v[0], v[1], v[2]}, {v[0], v[2], v[3]}};
+        for (int t = 0; t < 2; t++) {
+            double e1[3], e2[3], n[3], out[3];
+            sub3(p + 3 * tri[t][1], p + 3 * tri[t][0], e1);
+            sub3(p + 3 * tri[t][2], p + 3 * tri[t][0], e2);
+            cross3(e1, e2, n);
+            for (int k = 0; k < 3; k++) out[k] = p[3 * tri[t][0] + k] - (lo + size / 2);
+            int flip = dot3(n, out) < 0;
+            idx[3 * *nt] = tri[t][0];
+            idx[3 * *nt + 1] = tri[t][flip ? 2 : 1];
+            idx[3 * *nt + 2] = tri[t][flip ? 1 : 2];
+            (*nt)++;
+        }
+    }
+}
+
+static bool closed_of(const float *p, uint32_t nv, const uint32_t *idx, uint32_t nt)
+{
+    mesh *m = make_soup(p, nv, idx, nt);
+    bool c = mesh_closed(m);
+    mesh_free(m);
+    return c;
+}
+
+static void test_closed_cases(void **state)
+{
+    (void)state;
+    float p[3 * 64];
+    uint32_t idx[3 * 64], np = 0, nt = 0;
+    add_cube(p, &np, idx, &nt, 0, 1, 0);
+    assert_true(closed_of(p, np, idx, nt));
+    /* the same cube with a vertex per face corner: welded by position */
+    uint32_t sp_n = 0, st_n = 0;
+    float sp[3 * 64];
+    uint32_t sidx[3 * 64];
+    add_cube(sp, &sp_n, sidx, &st_n, 0, 1, 1);
+    assert_int_equal(sp_n, 24);
+    assert_true(closed_of(sp, sp_n, sidx, st_n));
+    /* -0 is +0 */
+    sp[0] = -0.0f;
+    assert_true(closed_of(sp, sp_n, sidx, st_n));
+
+    uint32_t t[3 * 64];
+    /* inside out */
+    for (uint32_t i = 0; i < nt; i++) t[3 * i] = idx[3 * i], t[3 * i + 1] = idx[3 * i + 2], t[3 * i + 2] = idx[3 * i + 1];
+    assert_false(closed_of(p, np, t, nt));
+    /* one triangle wound the other way */
+    memcpy(t, idx, sizeof idx);
+    t[3 * 5 + 1] = idx[3 * 5 + 2], t[3 * 5 + 2] = idx[3 * 5 + 1];
+    assert_false(closed_of(p, np, t, nt));
+    /* a hole: one triangle left out */
+    assert_false(closed_of(p, np, idx, nt - 1));
+    /* a moved vertex opens the split cube's seams */
+    float moved[3 * 64];
+    memcpy(moved, sp, sizeof sp);
+    moved[3 * 5] = nextafterf(moved[3 * 5], 2.0f);
+    assert_false(closed_of(moved, sp_n, sidx, st_n));
+    /* a triangle without area (two welded corners) covers nothing and changes nothing */
+    memcpy(t, idx, sizeof idx);
+    t[3 * nt] = 0, t[3 * nt + 1] = 0, t[3 * nt + 2] = 3;
+    assert_true(closed_of(p, np, t, nt + 1));
+    /* a fin on an edge: three triangles there */
+    memcpy(t, idx, sizeof idx);
+    float pf[3 * 64];
+    memcpy(pf, p, sizeof p);
+    pf[3 * np] = 2, pf[3 * np + 1] = 2, pf[3 * np + 2] = 2;
+    t[3 * nt] = idx[0], t[3 * nt + 1] = idx[1], t[3 * nt + 2] = np;
+    assert_false(closed_of(pf, np + 1, t, nt + 1));
+
+    /* two cubes apart: closed; one of them inside out, or inside the other inside out
+     * (a hollow box, seen from outside it would do, but a piece faces inward): not */
+    uint32_t np2 = np, nt2 = nt;
+    float p2[3 * 64];
+    uint32_t idx2[3 * 64];
+    memcpy(p2, p, sizeof p);
+    memcpy(idx2, idx, sizeof idx);
+    add_cube(p2, &np2, idx2, &nt2, 3, 1, 0);
+    assert_true(closed_of(p2, np2, idx2, nt2));
+    memcpy(t, idx2, sizeof idx2);
+    for (uint32_t i = nt; i < nt2; i++) t[3 * i + 1] = idx2[3 * i + 2], t[3 * i + 2] = idx2[3 * i + 1];
+    assert_false(closed_of(p2, np2, t, nt2));
+    np2 = np, nt2 = nt;
+    add_cube(p2, &np2, idx2, &nt2, 0.25f, 0.5f, 0);
+    memcpy(t, idx2, sizeof idx2);
+    for (uint32_t i = nt; i < nt2; i++) t[3 * i + 1] = idx2[3 * i + 2], t[3 * i + 2] = idx2[3 * i + 1];
+    assert_false(closed_of(p2, np2, t, nt2));
+
+    /* a flat square, both sides: every edge twice, opposite ways, and no volume */
+    const float sq[12] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0};
+    const uint32_t two[12] = {0, 1, 2, 0, 2, 3, 0, 2, 1, 0, 3, 2};
+    assert_false(closed_of(sq, 4, two, 4));
+    assert_false(mesh_closed(NULL));
+}
+
+static void test_closed_meshes(void **state)
+{
+    (void)state;
+    ps_error err = {0};
+    for (int i = 0; mesh_builtin_names[i]; i++)
+        for (int sub = 0; sub <= 1; sub++) {
+            mesh *m = mesh_builtin(mesh_builtin_names[i], sub, &err);
+            assert_non_null(m);
+            if (!mesh_closed(m)) fail_msg("builtin:%s at subdivision %d is not closed", mesh_builtin_names[i], sub);
+            assert_true(m->closed); /* mesh_builtin sets it */
+            mesh_free(m);
+        }
+    mesh *b = tu_load_bunny();
+    assert_true(mesh_closed(b)); /* genus 0 and closed: test_bunny */
+    mesh_free(b);
+    mesh *m = import_model("OFF/Cube.off", NULL);
+    assert_true(mesh_closed(m));
+    assert_true(m->closed); /* the importer sets it */
+    mesh_free(m);
+    /* open: a sphere with a hole, a model with holes, a CAD assembly whose parts are
+     * open (13k edges of 2CylinderEngine have one triangle) */
+    const char *open_models[] = {"STL/sphereWithHole.stl", "OFF/Wuson.off",
+                                 "glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb"};
+    for (size_t i = 0; i < sizeof open_models / sizeof open_models[0]; i++) {
+        m = import_model(open_models[i], NULL);
+        if (mesh_closed(m) || m->closed) fail_msg("%s is open, mesh_closed says closed", open_models[i]);
+        mesh_free(m);
+    }
+}
+
 static void test_bytes_and_free(void **state)
 {
     (void)state;
@@ -1465,6 +1627,8 @@ int main(void)
         cmocka_unit_test(test_check_rejects),
         cmocka_unit_test(test_repair),
         cmocka_unit_test(test_bytes_and_free),
+        cmocka_unit_test(test_closed_cases),
+        cmocka_unit_test(test_closed_meshes),
         cmocka_unit_test(test_import_obj),
         cmocka_unit_test(test_import_ply),
         cmocka_unit_test(test_import_stl),
