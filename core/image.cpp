@@ -74,7 +74,7 @@ int png_level_of(const image_encode_desc *d)
  * The filter is a fixed one (Up, or none); libpng's adaptive filters stay on libpng. */
 struct png_strip {
     const uint8_t *rgba;
-    int w, y0, y1, last, level, strategy, up;
+    int w, y0, y1, last, level, strategy, up, channels; /* channels: 3 (RGB) or 4 written */
     std::vector<uint8_t> out;
     uLong adler;
     size_t in_bytes;
@@ -83,7 +83,7 @@ struct png_strip {
 
 void compress_strip(png_strip *s)
 {
-    const size_t row = (size_t)s->w * 4, stride = row + 1;
+    const size_t row = (size_t)s->w * 4, stride = (size_t)s->w * (size_t)s->channels + 1;
     enum { BATCH = 16 }; /* rows filtered, then deflated, at a time */
     s->ok = false;
     s->adler = adler32(0, nullptr, 0);
@@ -101,13 +101,20 @@ void compress_strip(png_strip *s)
             for (int k = 0; k < n; k++) {
                 uint8_t *o = &buf[(size_t)k * stride];
                 const uint8_t *a = s->rgba + (size_t)(y + k) * row;
-                if (s->up && y + k > 0) {
-                    const uint8_t *b = a - row; /* the row above; the first row's is zeros */
-                    o[0] = 2;
+                const bool up = s->up && y + k > 0; /* the first row's row above is zeros */
+                o[0] = s->up ? 2 : 0;
+                if (s->channels == 4 && up) {
+                    const uint8_t *b = a - row;
                     for (size_t x = 0; x < row; x++) o[1 + x] = (uint8_t)(a[x] - b[x]);
-                } else {
-                    o[0] = s->up ? 2 : 0;
+                } else if (s->channels == 4) {
                     memcpy(o + 1, a, row);
+                } else if (up) {
+                    const uint8_t *b = a - row;
+                    for (size_t x = 0; x < (size_t)s->w; x++)
+                        for (int c = 0; c < 3; c++) o[1 + 3 * x + c] = (uint8_t)(a[4 * x + c] - b[4 * x + c]);
+                } else {
+                    for (size_t x = 0; x < (size_t)s->w; x++)
+                        for (int c = 0; c < 3; c++) o[1 + 3 * x + c] = a[4 * x + c];
                 }
             }
             z.next_in = buf.data();
@@ -154,16 +161,39 @@ int png_strips(int w, int h, const image_encode_desc *d)
     return n < 1 ? 1 : n;
 }
 
+/* Whether every pixel is opaque: then the PNG is RGB (png_channels). */
+bool all_opaque(const uint8_t *rgba, size_t n)
+{
+    uint32_t acc = 0xffffffffu;
+    for (size_t i = 0; i < n; i++) {
+        uint32_t px;
+        memcpy(&px, rgba + 4 * i, 4);
+        acc &= px;
+    }
+    uint8_t b[4];
+    memcpy(b, &acc, 4);
+    return b[3] == 255; /* the AND of every alpha byte */
+}
+
+/* The channels a PNG is written with: 3 (RGB) where every pixel is opaque and the caller
+ * did not ask for alpha regardless, so a quarter fewer bytes are filtered and deflated
+ * (and the file is smaller); 4 (RGBA) otherwise. */
+int png_channels(const uint8_t *rgba, int w, int h, const image_encode_desc *d)
+{
+    return !d->png_keep_alpha && all_opaque(rgba, (size_t)w * (size_t)h) ? 3 : 4;
+}
+
 ps_code encode_png_strips(const uint8_t *rgba, int w, int h, const image_encode_desc *d, int nstrips,
                           std::vector<uint8_t> &out, ps_error *err)
 {
+    const int channels = png_channels(rgba, w, h, d);
     const int level = png_level_of(d);
     const int up = d->png_filter == 0 && level > 0;
     std::vector<png_strip> strips((size_t)nstrips);
     for (int k = 0; k < nstrips; k++)
         strips[(size_t)k] = png_strip{rgba, w, (int)((long)h * k / nstrips), (int)((long)h * (k + 1) / nstrips),
                                       k == nstrips - 1, level, up && level == 1 ? Z_RLE : Z_DEFAULT_STRATEGY, up,
-                                      {}, 0, 0, false};
+                                      channels, {}, 0, 0, false};
     /* strip 0 on this thread; a strip whose thread cannot start runs here after it */
     std::vector<std::thread> threads;
     std::vector<int> here;
@@ -192,7 +222,8 @@ ps_code encode_png_strips(const uint8_t *rgba, int w, int h, const image_encode_
     out.insert(out.end(), sig, sig + 8);
     std::vector<uint8_t> ihdr;
     put32(ihdr, (uint32_t)w), put32(ihdr, (uint32_t)h);
-    const uint8_t rest[5] = {8, 6, 0, 0, 0}; /* 8 bits, RGBA, deflate, adaptive-filter method, no interlace */
+    /* 8 bits, RGBA (6) or RGB (2), deflate, adaptive-filter method, no interlace */
+    const uint8_t rest[5] = {8, (uint8_t)(channels == 4 ? 6 : 2), 0, 0, 0};
     ihdr.insert(ihdr.end(), rest, rest + 5);
     chunk(out, "IHDR", ihdr.data(), ihdr.size());
     /* one IDAT: the zlib header (deflate, 32 KiB window, check bits), the strips, the Adler-32 */
@@ -241,9 +272,11 @@ ps_code encode_png(const uint8_t *rgba, int w, int h, const image_encode_desc *d
     // the output vector grows once rather than per piece.
     png_set_compression_buffer_size(png, 1 << 17);
     sink->bytes.reserve(sink->bytes.size() + (size_t)w * (size_t)h + 4096);
-    png_set_IHDR(png, info, (png_uint_32)w, (png_uint_32)h, 8, PNG_COLOR_TYPE_RGB_ALPHA, PNG_INTERLACE_NONE,
-                 PNG_COMPRESSION_TYPE_BASE, PNG_FILTER_TYPE_BASE);
+    const int channels = png_channels(rgba, w, h, d);
+    png_set_IHDR(png, info, (png_uint_32)w, (png_uint_32)h, 8, channels == 4 ? PNG_COLOR_TYPE_RGB_ALPHA : PNG_COLOR_TYPE_RGB,
+                 PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_BASE, PNG_FILTER_TYPE_BASE);
     png_write_info(png, info);
+    if (channels == 3) png_set_filler(png, 0, PNG_FILLER_AFTER); /* the rows' fourth byte is left out */
     for (int y = 0; y < h; y++) png_write_row(png, const_cast<png_bytep>(rgba + (size_t)y * (size_t)w * 4));
     png_write_end(png, info);
     png_destroy_write_struct(&png, &info);

@@ -1,7 +1,9 @@
 /* image.h — image encoding and decoding; the only C++ translation unit (image.cpp),
  * wrapping OpenImageIO behind a C API.
  *
- * Pixels are always 8-bit RGBA, straight (not premultiplied) alpha, top row first.
+ * Pixels are always 8-bit RGBA, straight (not premultiplied) alpha, top row first. A PNG
+ * of pixels that are all opaque is written as RGB (colour type 2), others as RGBA (6):
+ * the same pixels to any decoder, a quarter fewer bytes to compress.
  *
  * Does: encode to a file or memory (PNG, JPEG, TIFF, EXR, chosen by name or extension;
  * a large PNG compressed on several threads at once: image_encode_desc.threads), decode
@@ -38,6 +40,7 @@ typedef struct image_encode_desc {
                               (at most 8), 1 means libpng's single stream. A strip is at
                               least 128k pixels, so a 256x256 image is always one; the
                               adaptive filters (png_filter 1) always go through libpng */
+    int png_keep_alpha;    /* 1: RGBA even where every pixel is opaque (0: RGB there) */
 } image_encode_desc;
 
 /* Parses "png", "jpeg"/"jpg", "tiff"/"tif", "exr"; false when unknown. */

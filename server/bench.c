@@ -169,23 +169,25 @@ static mesh *load_preloaded(void *user, const char *ref, ps_error *err)
 
 /* PNG settings compared (image_encode_desc: png_filter 0 is image.cpp's default, the Up
  * filter with zlib's RLE strategy at level 1; 1 adaptive; 2 none; threads 0 the strips
- * compressed at once, one per CPU, 1 libpng's one stream). The first is the daemon's
+ * compressed at once, one per CPU, 1 libpng's one stream; alpha 1: RGBA even where
+ * every pixel is opaque, which the others write as RGB). The first is the daemon's
  * default (serve's --png-level 1), the one every "encode" row uses. */
 static const struct {
     const char *key, *label;
-    int level, filter, threads;
+    int level, filter, threads, alpha;
 } png_settings[] = {
-    {"png_z1_default", "zlib 1, default filter (daemon)", 1, 0, 0},
-    {"png_z1_default_one_stream", "zlib 1, default filter, one stream", 1, 0, 1},
-    {"png_z1_none", "zlib 1, no filter", 1, 2, 0},
-    {"png_store", "zlib 0 (stored), no filter", -1, 2, 0},
-    {"png_z1_adaptive", "zlib 1, adaptive filters (one stream)", 1, 1, 0},
-    {"png_z3_default", "zlib 3, default filter (up)", 3, 0, 0},
-    {"png_z6_none", "zlib 6, no filter", 6, 2, 0},
-    {"png_z6_default", "zlib 6, default filter (up)", 6, 0, 0},
-    {"png_z6_default_one_stream", "zlib 6, default filter, one stream", 6, 0, 1},
-    {"png_z6_adaptive", "zlib 6, adaptive (libpng default)", 6, 1, 0},
-    {"png_z9_adaptive", "zlib 9, adaptive", 9, 1, 0},
+    {"png_z1_default", "zlib 1, default filter (daemon)", 1, 0, 0, 0},
+    {"png_z1_default_rgba", "zlib 1, default filter, RGBA kept", 1, 0, 0, 1},
+    {"png_z1_default_one_stream", "zlib 1, default filter, one stream", 1, 0, 1, 0},
+    {"png_z1_none", "zlib 1, no filter", 1, 2, 0, 0},
+    {"png_store", "zlib 0 (stored), no filter", -1, 2, 0, 0},
+    {"png_z1_adaptive", "zlib 1, adaptive filters (one stream)", 1, 1, 0, 0},
+    {"png_z3_default", "zlib 3, default filter (up)", 3, 0, 0, 0},
+    {"png_z6_none", "zlib 6, no filter", 6, 2, 0, 0},
+    {"png_z6_default", "zlib 6, default filter (up)", 6, 0, 0, 0},
+    {"png_z6_default_one_stream", "zlib 6, default filter, one stream", 6, 0, 1, 0},
+    {"png_z6_adaptive", "zlib 6, adaptive (libpng default)", 6, 1, 0, 0},
+    {"png_z9_adaptive", "zlib 9, adaptive", 9, 1, 0, 0},
 };
 #define NPNG ((int)(sizeof png_settings / sizeof png_settings[0]))
 
@@ -606,7 +608,7 @@ int cli_bench(int argc, char **argv)
             size_t nbytes = 0;
             double spent = 0;
             image_encode_desc ed = {.png_level = png_settings[k].level, .png_filter = png_settings[k].filter,
-                                    .threads = png_settings[k].threads};
+                                    .threads = png_settings[k].threads, .png_keep_alpha = png_settings[k].alpha};
             for (int i = 0; i < runs && (i < 3 || spent < BENCH_ALT_BUDGET_MS); i++) {
                 uint8_t *png = NULL;
                 double t0 = now_ms();

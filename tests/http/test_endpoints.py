@@ -119,6 +119,16 @@ class Endpoints(unittest.TestCase):
             style = small_style(mesh="builtin:" + name, width=64, height=48)
             self.assert_png_matches_cli(self.d.render(style), style)
 
+    def test_png_colour_type_follows_opacity(self):
+        # An opaque background makes every pixel opaque: an RGB PNG; a transparent one RGBA
+        # (IHDR's colour type, byte 25), the same pixels as the CLI's either way.
+        for background, ctype, channels in (("#102030", 2, 3), ("#10203000", 6, 4)):
+            style = small_style(background=background, width=48, height=40)
+            r = self.d.render(style)
+            img = self.assert_png_matches_cli(r, style)
+            self.assertEqual(r.body[25], ctype, background)
+            self.assertEqual(img.channels, channels)
+
     def test_faces_culled_on_closed_meshes(self):
         # Closed meshes (the built-ins, the tetrahedron: imported in the sandboxed child,
         # drawn in a render process) lose their back faces; an open grid keeps both sides;

@@ -1,6 +1,7 @@
 /* test_image.c — the image module: PNG round trips at every compression setting, in
- * strips compressed on several threads too, the other formats decodable, and the animated PNG's structure (acTL, fcTL/fdAT sequence,
- * CRCs) with every frame recoverable bit for bit. */
+ * strips compressed on several threads too, RGB where every pixel is opaque, the other
+ * formats decodable, and the animated PNG's structure (acTL, fcTL/fdAT sequence, CRCs)
+ * with every frame recoverable bit for bit. */
 #include "testutil.h"
 
 #include <stdio.h>
@@ -74,7 +75,9 @@ static int check_png_stream(const uint8_t *png, size_t len, int w, int h)
     }
     assert_int_equal(p, len);
     assert_true(iend);
-    const size_t raw = ((size_t)w * 4 + 1) * (size_t)h;
+    const int ctype = png[25]; /* IHDR's colour type: 6 RGBA, 2 RGB */
+    assert_true(ctype == 6 || ctype == 2);
+    const size_t raw = ((size_t)w * (ctype == 6 ? 4 : 3) + 1) * (size_t)h;
     uLongf got = (uLongf)raw + 16;
     uint8_t *rows = malloc(got);
     assert_int_equal(uncompress(rows, &got, z, (uLong)zn), Z_OK);
@@ -146,6 +149,57 @@ static void test_png_strips(void **state)
     free(b);
     free(small);
     free(px);
+}
+
+/* Every pixel opaque: an RGB PNG (colour type 2) at every setting, one stream and strips,
+ * that decodes to the same pixels (alpha 255) and is smaller than the RGBA one that
+ * png_keep_alpha asks for; one pixel short of opaque, RGBA. */
+static void test_png_rgb_when_opaque(void **state)
+{
+    (void)state;
+    const int sizes[][2] = {{37, 23}, {1103, 957}};
+    const image_encode_desc settings[] = {{.png_level = 0}, {.png_level = -1}, {.png_level = 6, .png_filter = 1},
+                                          {.png_filter = 2}, {.threads = 1}, {.threads = 3}};
+    for (int z = 0; z < 2; z++) {
+        const int w = sizes[z][0], h = sizes[z][1];
+        uint8_t *px = pattern(w, h, 7);
+        for (size_t i = 0; i < (size_t)w * h; i++) px[4 * i + 3] = 255;
+        for (size_t k = 0; k < sizeof settings / sizeof *settings; k++) {
+            ps_error err = {0};
+            uint8_t *enc = NULL, *dec = NULL, *rgba = NULL;
+            size_t len = 0, rgba_len = 0;
+            int dw, dh;
+            image_encode_desc d = settings[k];
+            assert_int_equal(image_encode(px, w, h, &d, &enc, &len, &err), PS_OK);
+            assert_int_equal(enc[25], 2);
+            check_png_stream(enc, len, w, h);
+            assert_int_equal(image_decode(enc, len, &dec, &dw, &dh, &err), PS_OK);
+            assert_int_equal(dw, w);
+            assert_int_equal(dh, h);
+            assert_memory_equal(dec, px, (size_t)w * h * 4);
+            d.png_keep_alpha = 1;
+            assert_int_equal(image_encode(px, w, h, &d, &rgba, &rgba_len, &err), PS_OK);
+            assert_int_equal(rgba[25], 6);
+            print_message("%dx%d, setting %zu: RGB %zu bytes, RGBA %zu\n", w, h, k, len, rgba_len);
+            assert_true(len < rgba_len);
+            free(enc);
+            free(dec);
+            free(rgba);
+        }
+        /* one pixel not quite opaque: RGBA, and its alpha kept */
+        px[4 * ((size_t)w * h / 2) + 3] = 254;
+        uint8_t *enc = NULL, *dec = NULL;
+        size_t len = 0;
+        int dw, dh;
+        ps_error err = {0};
+        assert_int_equal(image_encode(px, w, h, NULL, &enc, &len, &err), PS_OK);
+        assert_int_equal(enc[25], 6);
+        assert_int_equal(image_decode(enc, len, &dec, &dw, &dh, &err), PS_OK);
+        assert_memory_equal(dec, px, (size_t)w * h * 4);
+        free(enc);
+        free(dec);
+        free(px);
+    }
 }
 
 /* A file on disk decodes with straight alpha too (OpenImageIO would premultiply). */
@@ -290,6 +344,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_png_round_trip),
         cmocka_unit_test(test_png_strips),
+        cmocka_unit_test(test_png_rgb_when_opaque),
         cmocka_unit_test(test_read_file_keeps_straight_alpha),
         cmocka_unit_test(test_other_formats),
         cmocka_unit_test(test_apng_structure),
