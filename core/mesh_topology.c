@@ -175,9 +175,13 @@ bool mesh_closed(const mesh *m)
         pv[0] += det;
         pv[1] += fabs(det);
     }
+    bool any = false; /* a piece with volume: a mesh of zero-area triangles alone is not closed */
     closed = true;
-    for (uint32_t k = 0; k < npieces && closed; k++)
+    for (uint32_t k = 0; k < npieces && closed; k++) {
         if (vol[2 * k + 1] > 0 && !(vol[2 * k] > 1e-6 * vol[2 * k + 1])) closed = false;
+        any = any || vol[2 * k + 1] > 0;
+    }
+    closed = closed && any;
 out:
     free(weld);
     free(start);

@@ -676,6 +676,9 @@ static void test_closed_cases(void **state)
     const float sq[12] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0};
     const uint32_t two[12] = {0, 1, 2, 0, 2, 3, 0, 2, 1, 0, 3, 2};
     assert_false(closed_of(sq, 4, two, 4));
+    /* nothing but triangles without area: nothing to close */
+    const uint32_t flat[6] = {0, 0, 1, 2, 2, 3};
+    assert_false(closed_of(sq, 4, flat, 2));
     assert_false(mesh_closed(NULL));
 }
 
