@@ -62,6 +62,19 @@ static int teardown(void **state)
     return 0;
 }
 
+/* How many of n values differ between a and b (*max: by how much at most). */
+static size_t count_differ(const uint8_t *a, const uint8_t *b, size_t n, int *max)
+{
+    size_t differ = 0;
+    *max = 0;
+    for (size_t i = 0; i < n; i++) {
+        int d = abs((int)a[i] - (int)b[i]);
+        differ += d != 0;
+        if (d > *max) *max = d;
+    }
+    return differ;
+}
+
 /* Returns 1 when the render of json_path matches png_path. */
 static int check_one(const char *json_path, const char *png_path, const char *label)
 {
@@ -83,13 +96,9 @@ static int check_one(const char *json_path, const char *png_path, const char *la
     if (render_frame(rc, &s, m, s.mesh, &(render_options){.keep_back_faces = 1}, &both, &tm, &err) != PS_OK)
         fail_msg("%s (back faces drawn): %s", json_path, err.message);
     if (tm.culled) fail_msg("%s: render_options.keep_back_faces: the back faces were culled", label);
-    size_t cull_differ = 0;
-    int cull_max = 0;
-    for (size_t i = 0; i < (size_t)s.width * (size_t)s.height * 4; i++) {
-        int d = abs((int)px[i] - (int)both[i]);
-        cull_differ += d != 0;
-        if (d > cull_max) cull_max = d;
-    }
+    const size_t nvalues = (size_t)s.width * (size_t)s.height * 4;
+    int cull_max;
+    size_t cull_differ = count_differ(px, both, nvalues, &cull_max);
     free(both);
     if (cull_differ)
         fail_msg("%s: with the back faces drawn too, %zu values differ, by up to %d/255", label, cull_differ, cull_max);
@@ -103,16 +112,10 @@ static int check_one(const char *json_path, const char *png_path, const char *la
         fail_msg("%s (texelFetch): %s", json_path, err.message);
     if (!gl_backend_make_current(ctx)) fail_msg("cannot make the first context current");
     mesh_free(m);
-    size_t spec_differ = 0;
-    int spec_max = 0;
-    for (size_t i = 0; i < (size_t)s.width * (size_t)s.height * 4; i++) {
-        int d = abs((int)px[i] - (int)plain[i]);
-        spec_differ += d != 0;
-        if (d > spec_max) spec_max = d;
-    }
+    int spec_max, fetch_max;
+    size_t spec_differ = count_differ(px, plain, nvalues, &spec_max);
     free(plain);
-    size_t fetch_differ = 0;
-    for (size_t i = 0; i < (size_t)s.width * (size_t)s.height * 4; i++) fetch_differ += px[i] != fetched[i];
+    size_t fetch_differ = count_differ(px, fetched, nvalues, &fetch_max);
     free(fetched);
     if (fetch_differ) fail_msg("%s: read with texelFetch, %zu values differ from the frame read through an image", label, fetch_differ);
     if (spec_max > SPEC_MAX_DIFF)
