@@ -77,8 +77,8 @@ ps_embed(ps_preset presets json ${PS_PRESETS_C})
 
 # --- core library
 # ps_mesh: the error type and the mesh module (assimp), all that the importer binary needs.
-set(PS_MESH_SRC ${CMAKE_SOURCE_DIR}/core/error.c ${CMAKE_SOURCE_DIR}/core/mesh.c ${CMAKE_SOURCE_DIR}/core/mesh_builtin.c
-    ${CMAKE_SOURCE_DIR}/core/mesh_topology.c)
+set(PS_MESH_SRC ${CMAKE_SOURCE_DIR}/core/error.c ${CMAKE_SOURCE_DIR}/core/mesh.c ${CMAKE_SOURCE_DIR}/core/mesh_import.c
+    ${CMAKE_SOURCE_DIR}/core/mesh_builtin.c ${CMAKE_SOURCE_DIR}/core/mesh_topology.c)
 add_library(ps_mesh STATIC ${PS_MESH_SRC})
 target_include_directories(ps_mesh PUBLIC ${CMAKE_SOURCE_DIR}/core)
 target_compile_options(ps_mesh PRIVATE ${PS_C_WARNINGS})

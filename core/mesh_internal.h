@@ -1,4 +1,4 @@
-/* mesh_internal.h — helpers shared by mesh.c (import, checks) and mesh_builtin.c (the
+/* mesh_internal.h — helpers shared by mesh.c (checks, repair), mesh_import.c and mesh_builtin.c (the
  * generated meshes). Not a public contract: only core/mesh*.c and the mesh unit test
  * include it.
  */

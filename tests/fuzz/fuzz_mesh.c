@@ -1,4 +1,4 @@
-/* fuzz_mesh.c — libFuzzer harness of the mesh importer from memory (core/mesh.c
+/* fuzz_mesh.c — libFuzzer harness of the mesh importer from memory (core/mesh_import.c
  * mesh_import_memory over assimp), for every format an upload may have.
  *
  * The first byte picks the format hint: obj, stl, ply, off, gltf, glb, none (assimp

@@ -75,6 +75,15 @@ class RenderProcesses(unittest.TestCase):
             r = d.render(small_style(width=40, height=30))
             self.assertEqual(r.status, 200)
             self.assertFalse(decode_png(r.body).is_blank())
+            # what a render process has mapped, after a frame: the driver and the renderer,
+            # none of the libraries of importing, encoding or serving (the mesh module's
+            # importer is a file of its own, core/mesh_import.c, that it does not link)
+            for pid in pids:
+                with open("/proc/%d/maps" % pid) as f:
+                    libs = {line.split()[-1] for line in f if ".so" in line}
+                self.assertTrue([l for l in libs if "libEGL" in l], libs)
+                for name in ("libassimp", "libOpenImageIO", "libmicrohttpd", "libcurl", "libpng"):
+                    self.assertFalse([l for l in libs if name in l], "a render process maps %s" % name)
 
     def test_same_pixels_as_contexts_in_the_daemon(self):
         style = small_style(width=96, height=64, antialias=2, mesh="builtin:knot")
