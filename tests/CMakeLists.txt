@@ -39,7 +39,7 @@ endforeach()
 
 # Script tiers: python3 (Debian's, for python3-yaml) and node.
 find_program(NODE node)
-foreach(tier cli http deploy)
+foreach(tier cli http deploy bench)
   file(GLOB tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${tier}/test_*.py)
   foreach(src ${tests})
     get_filename_component(name ${src} NAME_WE)
