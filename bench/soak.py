@@ -21,10 +21,13 @@ VmHWM; summed over the daemon and its render processes) against the bound its ca
 settings give. The bound:
   RSS_base + cache_bytes + mesh_cache_bytes + workers x gpu_mesh_cache_bytes
            + (queue + workers + 2 x encoders) x largest frame (width x height x 4 x antialias^2)
-where RSS_base is the RSS after a warm-up that takes every code path once (every preset
-at every size on every built-in mesh, both formats, uploads, errors: every shader variant
-the GL driver builds, every render target at its largest, the libraries' lazy state)
-less what the response and mesh caches hold at that moment. With llvmpipe or softpipe
+where RSS_base is the high-water mark (VmHWM, as the peak is measured) of a warm-up that
+takes every code path once (every preset at every size on every built-in mesh, both
+formats, uploads, errors: every shader variant the GL driver builds, with the transient
+memory of its compile, every render target at its largest, the libraries' lazy state)
+less what the response and mesh caches hold at its end. With Mesa's shader cache cold (or
+MESA_SHADER_CACHE_DISABLE=true) the warm-up compiles every program and RSS_base is far
+larger than with it warm, where the programs are loaded instead (docs/SOAK.md). With llvmpipe or softpipe
 the "GPU" mesh cache lives in the same process memory, hence its place in the bound. After the caches have filled, the RSS of
 the second half of the run must not grow by more than 5 %: the check that fails the
 run (exit status 1) when it does, or when the daemon dies or answers a 5xx other than
@@ -399,10 +402,15 @@ def main():
             d.request("DELETE", "/v1/meshes/" + json.loads(body.decode())["id"])
     d.request("POST", "/v1/render", b"{,", {"Content-Type": "application/json"})
     time.sleep(1)
-    warm = proc_status(d.proc.pid).get("VmRSS", 0)
+    st = proc_status(d.proc.pid)
+    warm, warm_hwm = st.get("VmRSS", 0), st.get("VmHWM", 0)
     m = d.metrics()
     cached = metric(m, "primshade_response_cache_bytes") + metric(m, "primshade_mesh_cache_bytes")
-    base = warm - cached  # what is not a CPU-side cache (the GPU caches stay in: they are not reported)
+    # What is not a CPU-side cache (the GPU caches stay in: they are not reported), from the
+    # warm-up's high-water mark, the measure the peak is taken in: compiling a shading
+    # program holds LLVM's memory for a moment, tens of MiB that are freed after it and so
+    # are not in the RSS at the end of the warm-up, but are in every later peak.
+    base = warm_hwm - cached
     frame = 256 * 256 * 4 * 4  # the largest frame: max pixels, RGBA8, antialias 2 (4 samples)
     bound = (base + (a.cache_mib + a.mesh_cache_mib + a.workers * a.gpu_mesh_cache_mib) * MiB
              + (a.queue + a.workers + 2 * encoders) * frame)
@@ -479,9 +487,9 @@ def main():
     half = [s for s in samples if s["t"] >= dur / 2]
     growth = (half[-1]["rss"] - half[0]["rss"]) / max(half[0]["rss"], 1) if len(half) >= 2 else 0.0
     peak = max([s["hwm"] for s in samples] + [final_status.get("VmHWM", 0)])
-    print("RSS after the warm-up: %.1f MiB, of which %.1f MiB in the response and mesh caches, so RSS_base = %.1f MiB; "
-          "at the start of the soak %.1f MiB; at the end %.1f MiB; peak %.1f MiB." %
-          (warm / MiB, cached / MiB, base / MiB, rss0 / MiB, rss_end / MiB, peak / MiB))
+    print("RSS after the warm-up: %.1f MiB, its high-water mark %.1f MiB; of that, %.1f MiB in the response and mesh "
+          "caches, so RSS_base = %.1f MiB; at the start of the soak %.1f MiB; at the end %.1f MiB; peak %.1f MiB." %
+          (warm / MiB, warm_hwm / MiB, cached / MiB, base / MiB, rss0 / MiB, rss_end / MiB, peak / MiB))
     print()
     print("Bound = RSS_base + cache %d MiB + mesh cache %d MiB + %d x GPU mesh cache %d MiB + (queue %d + workers %d + "
           "2 x encoders %d) x frame %.1f MiB = **%.1f MiB**." %
